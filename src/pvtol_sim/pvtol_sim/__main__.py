@@ -1,0 +1,141 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Command line of the embedded runner: ``python -m pvtol_sim``.
+
+Runs the closed loop of a params file (default: the paper's experiment), writes the
+CSV and the figure, and prints one JSON line with the final state and settling times.
+"""
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import os
+import sys
+
+from pvtol_control.configfiles import find_config
+from pvtol_control.paramspec import check_value, ParamError
+from pvtol_sim.params import SIM_PARAMS
+from pvtol_sim.runner import COLUMNS, Scenario, simulate, summarize
+
+
+def build_parser():
+    """Build the argument parser (also documents every flag in --help)."""
+    parser = argparse.ArgumentParser(
+        prog='python -m pvtol_sim',
+        description="Fly the paper's PVTOL controller against the model in one process "
+                    '(no ROS): controller at its rate with zero-order hold, plant by RK4 at '
+                    'the physics rate, sensors at their rates.')
+    parser.add_argument('--config', default='paper.yaml',
+                        help='ROS 2 params file, or a name in config/ (default: paper.yaml, '
+                             "the paper's experiment)")
+    parser.add_argument('--duration', type=float, default=60.0,
+                        help='simulated seconds (default: 60)')
+    parser.add_argument('--epsilon', type=float, default=None,
+                        help='coupling eps of model (2) (default: from the config)')
+    parser.add_argument('--pitch0-deg', type=float, default=None,
+                        help='initial pitch in degrees (default: from the config)')
+    parser.add_argument('--csv', default=os.path.join('out', 'pvtol.csv'),
+                        help='CSV path (default: out/pvtol.csv); empty to skip')
+    parser.add_argument('--plot', default=os.path.join('out', 'pvtol.png'),
+                        help='figure path (default: out/pvtol.png)')
+    parser.add_argument('--no-plot', action='store_true', help='do not draw the figure')
+    return parser
+
+
+def override(scenario, epsilon=None, pitch0_deg=None):
+    """Return the scenario with the command line's overrides, validated like parameters."""
+    specs = {s.name: s for s in SIM_PARAMS}
+    changes = {}
+    if epsilon is not None:
+        changes['epsilon'] = check_value(specs['epsilon'], float(epsilon))
+    if pitch0_deg is not None:
+        changes['pitch0'] = check_value(specs['pitch0'], math.radians(pitch0_deg))
+    if not changes:
+        return scenario
+    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, **changes))
+
+
+def write_csv(path, rows):
+    """Write the run's columns (header first) to ``path``."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, 'w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow(COLUMNS)
+        writer.writerows(zip(*(rows[c] for c in COLUMNS)))
+
+
+def plot(path, rows, setpoint, title):
+    """Draw the paper's three views (Figs. 3-5): pitch and u2; x and z; u1."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    t = rows['t']
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    ax = axes[0]
+    ax.plot(t, [math.degrees(p) for p in rows['pitch']], label='pitch [deg]')
+    ax2 = ax.twinx()
+    ax2.plot(t, rows['u2'], color='tab:red', label='u2 [rad/s^2]')
+    ax.set_ylabel('pitch [deg]')
+    ax2.set_ylabel('u2 [rad/s$^2$]', color='tab:red')
+    ax.set_title('pitch and pitch control input (Fig. 3)')
+    ax.grid(True)
+    ax = axes[1]
+    ax.plot(t, rows['x'], label='x [m]')
+    ax.plot(t, rows['z'], label='z [m]')
+    ax.axhline(setpoint[0], color='tab:blue', ls=':', lw=0.8)
+    ax.axhline(setpoint[1], color='tab:orange', ls=':', lw=0.8)
+    ax.set_ylabel('position [m]')
+    ax.set_title('x and z (Fig. 4)')
+    ax.legend()
+    ax.grid(True)
+    ax = axes[2]
+    ax.plot(t, rows['u1'])
+    ax.set_ylabel('u1 = thrust / weight')
+    ax.set_xlabel('t [s]')
+    ax.set_title('throttle control input (Fig. 5)')
+    ax.grid(True)
+    fig.suptitle(title)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv=None):
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        if not (math.isfinite(args.duration) and args.duration > 0.0):
+            raise ParamError(f'--duration must be positive, got {args.duration!r}')
+        path = find_config(args.config)
+        scenario = override(Scenario.from_file(path), args.epsilon, args.pitch0_deg)
+        rows = simulate(scenario, args.duration)
+    except (ParamError, FileNotFoundError) as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    if args.csv:
+        write_csv(args.csv, rows)
+    if not args.no_plot and args.plot:
+        plot(args.plot, rows, scenario.setpoint,
+             f'{path.name}: eps = {scenario.sim.epsilon:g}, '
+             f'pitch0 = {math.degrees(scenario.sim.pitch0):.1f} deg')
+    print(json.dumps(summarize(rows, scenario.setpoint)))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

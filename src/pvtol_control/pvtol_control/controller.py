@@ -119,7 +119,8 @@ class Controller:
             dt = t - self._t
             if not dt > 0.0:
                 raise ValueError(f'time must increase: step at t={t!r} after t={self._t!r}')
-            obs.propagate(dt, *self._held)
+            x0, y0, th0, u1_applied = self._held
+            obs.propagate(dt, x0, y0, th0, xp, yp, pitch, u1_applied)
         self._t = t
         _, vxp, _, vyp = obs.state
         u1, _, guarded = altitude_law(yp, vyp, pitch, self._yd, cfg.a1, cfg.a2,

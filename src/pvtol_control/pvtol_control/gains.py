@@ -62,6 +62,10 @@ class Check:
 def altitude_roots(a1, a2):
     """(c1, c2) of (10): c1 + c2 = a1, c1 c2 = a2, c1 <= c2; None if not real."""
     disc = a1 * a1 - 4.0 * a2
+    if abs(disc) <= 1e-12 * a1 * a1:
+        # A double root, as with the paper's a1 = 0.4, a2 = 0.04: rounding must not
+        # split it (the square root would turn 1e-17 into 3e-9) or make it complex.
+        disc = 0.0
     if disc < 0.0:
         return None
     root = math.sqrt(disc)

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The reduced-order velocity observer (66), discretized exactly for held inputs.
+"""The reduced-order velocity observer (66), discretized exactly between ticks.
 
 Each axis of (66) is the same 2-state linear system
 
@@ -22,17 +22,18 @@ Each axis of (66) is the same 2-state linear system
 driven by the measured position x1 and the modelled acceleration w
 (w = -sin(theta) u1 for x, w = cos(theta) u1 - 1 for y).
 
-Discretization: zero-order-hold (exact) discretization.  Between two controller ticks
-the controller holds u1, and the measurements it has are held too, so over one
-interval dt both inputs are constant and the exact solution is
+Discretization: exact for inputs that are linear between two ticks (a first-order
+hold).  At tick k the controller knows the measurements at ticks k-1 and k and the u1
+it applied in between (held: zero-order hold), so over the interval dt the inputs are
+taken as the straight line between their values at both ends, and
 
-    xh(t + dt) = Phi xh(t) + Gamma [x1, w]^T,   Phi = e^{A dt},
-    Gamma = int_0^dt e^{A s} ds B,
+    xh(t + dt) = Phi xh(t) + G0 v(t) + G1 (v(t + dt) - v(t)),   v = [x1, w]^T,
 
-computed once for each dt from the matrix exponential of [[A, B], [0, 0]] dt.  Unlike
-forward Euler it is stable for any dt and any k_ij > 0, and it is exact for the
-staircase signals the sampled loop actually produces.  The acceleration uses the u1
-that was applied over the interval (the controller's own output after its guards).
+with Phi = e^{A dt} and G0, G1 the blocks of the exponential of an augmented matrix.
+Unlike forward Euler it is stable for any dt and k_ij > 0; unlike holding the older
+measurement (a zero-order hold on x1) it has no half-sample lag, so a vehicle moving at
+constant velocity is estimated without bias.  The acceleration uses the u1 that was
+applied over the interval (the controller's own output after its guards).
 """
 
 import math
@@ -62,17 +63,21 @@ def expm(m):
 
 
 def axis_transition(k1, k2, dt):
-    """(Phi, Gamma) of one observer axis of (66) for a hold of length dt.
+    """(Phi, G0, G1) of one observer axis of (66) over an interval dt.
 
-    Returns flat tuples: Phi = (p11, p12, p21, p22) and Gamma = (g11, g12, g21, g22),
-    Gamma's columns acting on the measured position and on the acceleration.
+    Flat tuples of 2x2 matrices (row-major); the columns of G0 and G1 act on the
+    measured position and on the acceleration.  G1 is already divided by dt, so it
+    multiplies the change of the inputs over the interval.
     """
-    aug = [[-k1 * dt, dt, k1 * dt, 0.0],
-           [-k2 * dt, 0.0, k2 * dt, dt],
-           [0.0, 0.0, 0.0, 0.0],
-           [0.0, 0.0, 0.0, 0.0]]
+    aug = [[0.0] * 6 for _ in range(6)]
+    aug[0][0], aug[0][1], aug[0][2] = -k1 * dt, dt, k1 * dt
+    aug[1][0], aug[1][2], aug[1][3] = -k2 * dt, k2 * dt, dt
+    aug[2][4] = aug[3][5] = dt
     e = expm(aug)
-    return ((e[0][0], e[0][1], e[1][0], e[1][1]), (e[0][2], e[0][3], e[1][2], e[1][3]))
+    phi = (e[0][0], e[0][1], e[1][0], e[1][1])
+    g0 = (e[0][2], e[0][3], e[1][2], e[1][3])
+    g1 = (e[0][4] / dt, e[0][5] / dt, e[1][4] / dt, e[1][5] / dt)
+    return phi, g0, g1
 
 
 class Observer:
@@ -106,16 +111,23 @@ class Observer:
             self._dt = dt
         return self._tx, self._ty
 
-    def propagate(self, dt, x_meas, y_meas, theta, u1):
-        """Advance (66) over dt with the measurements and the applied u1 held constant."""
-        (px, gx), (py, gy) = self._transitions(dt)
-        x1, x2, x3, x4 = self.state
-        wx = -math.sin(theta) * u1
-        wy = math.cos(theta) * u1 - 1.0
+    def propagate(self, dt, x0, y0, theta0, x1, y1, theta1, u1):
+        """Advance (66) over dt: positions and pitch from (x0, y0, theta0) to (x1, y1, theta1).
+
+        Both ends are measurements (paper variables); ``u1`` is the thrust applied over
+        the interval.
+        """
+        (px, ax, bx), (py, ay, by) = self._transitions(dt)
+        x1h, x2h, x3h, x4h = self.state
+        wx0 = -math.sin(theta0) * u1
+        wx1 = -math.sin(theta1) * u1
+        wy0 = math.cos(theta0) * u1 - 1.0
+        wy1 = math.cos(theta1) * u1 - 1.0
+        dx, dwx, dy, dwy = x1 - x0, wx1 - wx0, y1 - y0, wy1 - wy0
         self.state = (
-            px[0] * x1 + px[1] * x2 + gx[0] * x_meas + gx[1] * wx,
-            px[2] * x1 + px[3] * x2 + gx[2] * x_meas + gx[3] * wx,
-            py[0] * x3 + py[1] * x4 + gy[0] * y_meas + gy[1] * wy,
-            py[2] * x3 + py[3] * x4 + gy[2] * y_meas + gy[3] * wy,
+            px[0] * x1h + px[1] * x2h + ax[0] * x0 + ax[1] * wx0 + bx[0] * dx + bx[1] * dwx,
+            px[2] * x1h + px[3] * x2h + ax[2] * x0 + ax[3] * wx0 + bx[2] * dx + bx[3] * dwx,
+            py[0] * x3h + py[1] * x4h + ay[0] * y0 + ay[1] * wy0 + by[0] * dy + by[1] * dwy,
+            py[2] * x3h + py[3] * x4h + ay[2] * y0 + ay[3] * wy0 + by[2] * dy + by[3] * dwy,
         )
         return self.state

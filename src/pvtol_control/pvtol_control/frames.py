@@ -96,3 +96,15 @@ def ros_accelerations(pitch, accel_z, pitch_accel, epsilon):
     c = math.cos(pitch)
     coupling = GRAVITY * epsilon * pitch_accel
     return (accel_z * s - coupling * c, accel_z * c + coupling * s - GRAVITY)
+
+
+def pitch_quaternion(pitch):
+    """Orientation (x, y, z, w) of a pure pitch rotation about +y (REP-103)."""
+    half = 0.5 * pitch
+    return (0.0, math.sin(half), 0.0, math.cos(half))
+
+
+def pitch_from_quaternion(x, y, z, w):
+    """Pitch [rad] (rotation about +y, Z-Y-X Euler angles) of an orientation quaternion."""
+    s = 2.0 * (w * y - z * x)
+    return math.asin(max(-1.0, min(1.0, s)))

@@ -1,0 +1,79 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Launch the PVTOL suite: the controller and a backend (the sim, or the MAVLink bridge).
+
+    ros2 launch pvtol_control pvtol.launch.py [backend:=sim|mavlink] [namespace:=pvtol]
+        [params_file:=...] [use_sim_time:=false] [realtime_factor:=1.0]
+
+With use_sim_time:=true the sim publishes /clock (at realtime_factor times real time)
+and the controller follows it.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+BACKENDS = ('sim', 'mavlink')
+
+
+def _nodes(context):
+    backend = LaunchConfiguration('backend').perform(context)
+    if backend not in BACKENDS:
+        raise RuntimeError(f'backend:={backend} is not one of {", ".join(BACKENDS)}')
+    namespace = LaunchConfiguration('namespace').perform(context)
+    params_file = LaunchConfiguration('params_file').perform(context)
+    if not os.path.isfile(params_file):
+        raise RuntimeError(f'params_file:={params_file} does not exist')
+    use_sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() == 'true'
+    rtf = float(LaunchConfiguration('realtime_factor').perform(context))
+    nodes = [Node(package='pvtol_control', executable='controller', name='pvtol_controller',
+                  namespace=namespace, output='screen', emulate_tty=True,
+                  parameters=[params_file, {'use_sim_time': use_sim_time}])]
+    if backend == 'sim':
+        nodes.append(Node(package='pvtol_sim', executable='sim', name='pvtol_sim',
+                          namespace=namespace, output='screen', emulate_tty=True,
+                          parameters=[params_file, {'publish_clock': use_sim_time,
+                                                    'realtime_factor': rtf}]))
+    else:
+        nodes.extend(_mavlink_nodes(context, namespace, params_file))
+    return nodes
+
+
+def _mavlink_nodes(context, namespace, params_file):
+    raise RuntimeError('backend:=mavlink is not available in this build')
+
+
+def generate_launch_description():
+    share = get_package_share_directory('pvtol_control')
+    return LaunchDescription([
+        DeclareLaunchArgument('backend', default_value='sim',
+                              description='sim: the simulated vehicle; mavlink: the bridge',
+                              choices=list(BACKENDS)),
+        DeclareLaunchArgument('namespace', default_value='pvtol',
+                              description='namespace of the topics and nodes'),
+        DeclareLaunchArgument('params_file',
+                              default_value=os.path.join(share, 'config', 'paper.yaml'),
+                              description='ROS 2 params file for every node'),
+        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description='true: the sim publishes /clock, the controller '
+                                          'follows it'),
+        DeclareLaunchArgument('realtime_factor', default_value='1.0',
+                              description='sim seconds per wall second (needs use_sim_time)'),
+        OpaqueFunction(function=_nodes),
+    ])

@@ -1,0 +1,51 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""rclpy plumbing shared by the nodes: declaring ParamSpecs, refusing bad changes.
+
+This module imports rclpy and message types; the cores never import it.
+"""
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
+
+
+def descriptor(spec):
+    """Build a ParameterDescriptor with the spec's description, range and read-only flag."""
+    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.kind == 'float' and spec.low is not None and spec.high is not None:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif spec.kind == 'int' and spec.low is not None and spec.high is not None:
+        desc.integer_range = [IntegerRange(
+            from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    if spec.choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    return desc
+
+
+def declare(node, specs):
+    """Declare every spec on ``node``; return the values it starts with, by name."""
+    return {s.name: node.declare_parameter(s.name, s.default, descriptor(s)).value
+            for s in specs}
+
+
+def result(ok, reason=''):
+    """Build the SetParametersResult a parameters callback returns."""
+    return SetParametersResult(successful=bool(ok), reason=reason)
+
+
+def changes(params):
+    """Return the {name: value} of a parameters callback's list, without use_sim_time."""
+    return {p.name: p.value for p in params if p.name != 'use_sim_time'}

@@ -1,0 +1,192 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller node's behaviour without ROS: inputs, staleness, gains, diagnostics.
+
+``ControllerSupervisor`` owns a ``Controller`` and decides, on each tick, whether a
+command may be sent: only from fresh, finite pose and imu samples.  It validates
+parameter changes (range, consistency and, with ``strict_gains``, the paper's
+constraints) and keeps the numbers /diagnostics reports.  Time is always an argument
+(the node passes its clock, which follows sim time).
+"""
+
+import math
+
+from pvtol_control.controller import Controller, ControllerConfig, NonFiniteInput
+from pvtol_control.gains import check_gains
+from pvtol_control.params import CONTROLLER_PARAMS
+from pvtol_control.paramspec import ParamError, validate
+
+SATURATION_NAMES = ('sigma_a', 'sigma_b', 'sigma_c', 'sigma_d')
+
+
+def gain_verdict(values):
+    """Return (ok, text) of the gain checker for a full parameter dict."""
+    report = check_gains(values, values['gain_check_delta'], values['gain_check_epsilon'])
+    if report.ok:
+        return True, "the paper's constraints hold"
+    return False, 'breaks ' + '; '.join(f'{c.name} {c.equation} (margin {c.margin:.3g})'
+                                        for c in report.failed)
+
+
+class ControllerSupervisor:
+    """Gatekeeper around the controller: no command from stale or non-finite inputs."""
+
+    def __init__(self, values=None):
+        self.values = validate(CONTROLLER_PARAMS, values or {})
+        self.config = ControllerConfig.from_params(
+            {k: v for k, v in self.values.items() if k in ControllerConfig.__dataclass_fields__})
+        self.gains_ok, self.gains_text = gain_verdict(self.values)
+        if self.values['strict_gains'] and not self.gains_ok:
+            raise ParamError(f'strict_gains: the gains {self.gains_text}')
+        self.controller = Controller(self.config, (self.values['setpoint_x'],
+                                                   self.values['setpoint_z']))
+        self.pose = None            # (t_received, x, z, pitch)
+        self.imu = None             # (t_received, pitch_rate)
+        self.state = 'waiting'      # waiting | active | stale | refused
+        self.reason = 'no pose and imu yet'
+        self.last_output = None
+        self.ticks = 0
+        self.commands = 0
+        self.saturation_counts = [0, 0, 0, 0]
+        self.guard_count = 0
+
+    # -- parameters ---------------------------------------------------------------
+    def propose(self, changes):
+        """Check a set of parameter changes; return (ok, reason). Applies them if ok."""
+        try:
+            by_name = {s.name: s for s in CONTROLLER_PARAMS}
+            for name in changes:
+                if name in by_name and by_name[name].read_only:
+                    raise ParamError(f'{name} is read-only (set it at start-up)')
+            merged = validate(CONTROLLER_PARAMS, {**self.values, **changes})
+            config = ControllerConfig.from_params(
+                {k: v for k, v in merged.items() if k in ControllerConfig.__dataclass_fields__})
+        except ParamError as error:
+            return False, str(error)
+        ok, text = gain_verdict(merged)
+        if merged['strict_gains'] and not ok:
+            return False, f'strict_gains is on and the new gains {text}'
+        setpoint = (merged['setpoint_x'], merged['setpoint_z'])
+        if config != self.config:
+            state = self.controller.observer.state
+            self.controller = Controller(config, setpoint)
+            self.controller.observer.state = state
+        else:
+            self.controller.set_setpoint(*setpoint)
+        self.values, self.config = merged, config
+        self.gains_ok, self.gains_text = ok, text
+        return True, '' if ok else f'accepted, but the gains {text}'
+
+    def set_setpoint(self, x, z):
+        """Take a new hover target; returns (ok, reason) and refuses non-finite ones."""
+        if not (math.isfinite(x) and math.isfinite(z)):
+            return False, f'setpoint ({x!r}, {z!r}) is not finite: ignored'
+        self.controller.set_setpoint(x, z)
+        self.values['setpoint_x'], self.values['setpoint_z'] = x, z
+        return True, ''
+
+    # -- inputs -------------------------------------------------------------------
+    def on_pose(self, now, x, z, pitch):
+        """Record a pose received at ``now``; a non-finite one is dropped and said why."""
+        if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(pitch)):
+            self.pose = None
+            self._refuse(f'non-finite pose refused (x={x!r}, z={z!r}, pitch={pitch!r})')
+            return False
+        self.pose = (now, x, z, pitch)
+        return True
+
+    def on_imu(self, now, pitch_rate):
+        """Record an imu pitch rate received at ``now``; non-finite ones are dropped."""
+        if not math.isfinite(pitch_rate):
+            self.imu = None
+            self._refuse(f'non-finite imu pitch rate refused ({pitch_rate!r})')
+            return False
+        self.imu = (now, pitch_rate)
+        return True
+
+    def _refuse(self, reason):
+        self.state, self.reason = 'refused', reason
+        self.controller.reset()
+
+    def ages(self, now):
+        """Ages [s] of the last pose and imu (None where there is none)."""
+        return (None if self.pose is None else now - self.pose[0],
+                None if self.imu is None else now - self.imu[0])
+
+    # -- the tick -----------------------------------------------------------------
+    def tick(self, now):
+        """Return the ControlOutput to publish at ``now``, or None (and say why)."""
+        self.ticks += 1
+        timeout = self.values['input_timeout']
+        pose_age, imu_age = self.ages(now)
+        missing = [name for name, age in (('pose', pose_age), ('imu', imu_age)) if age is None]
+        if missing:
+            if self.state != 'refused':
+                self.state, self.reason = 'waiting', 'no ' + ' and '.join(missing) + ' yet'
+            self.controller.reset()
+            return None
+        ages = (('pose', pose_age), ('imu', imu_age))
+        stale = [f'{name} {age:.3f} s old' for name, age in ages
+                 if age > timeout or age < -timeout]
+        if stale:
+            self.state = 'stale'
+            self.reason = ', '.join(stale) + f' (input_timeout {timeout:g} s): no command'
+            self.controller.reset()
+            return None
+        _, x, z, pitch = self.pose
+        try:
+            out = self.controller.step(now, x, z, pitch, self.imu[1])
+        except NonFiniteInput as error:          # unreachable: inputs are checked above
+            self._refuse(str(error))
+            return None
+        except ValueError as error:              # the clock went backwards (sim reset)
+            self.controller.reset()
+            self.state, self.reason = 'waiting', f'{error}: restarting the observer'
+            return None
+        if not (math.isfinite(out.accel_z) and math.isfinite(out.pitch_accel)):
+            self._refuse('the law produced a non-finite command: not sent')
+            return None
+        self.state, self.reason = 'active', 'commanding'
+        self.commands += 1
+        for i, active in enumerate(out.saturated):
+            self.saturation_counts[i] += bool(active)
+        self.guard_count += bool(out.thrust_guarded)
+        self.last_output = out
+        return out
+
+    def diagnostics(self, now):
+        """Key/value pairs (strings) for /diagnostics, and a level: 0 ok, 1 warn, 2 error."""
+        pose_age, imu_age = self.ages(now)
+        level = 0 if self.state == 'active' else (1 if self.state == 'waiting' else 2)
+        if level == 0 and not self.gains_ok:
+            level = 1
+        n = max(1, self.commands)
+        values = {
+            'state': self.state,
+            'reason': self.reason,
+            'pose_age_s': 'none' if pose_age is None else f'{pose_age:.3f}',
+            'imu_age_s': 'none' if imu_age is None else f'{imu_age:.3f}',
+            'input_timeout_s': f'{self.values["input_timeout"]:g}',
+            'commands_sent': str(self.commands),
+            'gains': self.gains_text,
+            'thrust_guard_fraction': f'{self.guard_count / n:.3f}',
+            'setpoint': f'({self.values["setpoint_x"]:g}, {self.values["setpoint_z"]:g})',
+        }
+        for name, count in zip(SATURATION_NAMES, self.saturation_counts):
+            values[f'{name}_active_fraction'] = f'{count / n:.3f}'
+        if self.last_output is not None:
+            values['u1'] = f'{self.last_output.u1:.5f}'
+            values['u2'] = f'{self.last_output.u2:.5f}'
+        return level, values

@@ -1,0 +1,118 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The controller node's rules, without ROS: staleness, refusals, parameters, diagnostics."""
+
+import math
+
+from pvtol_control import frames
+from pvtol_control.paramspec import ParamError
+from pvtol_control.supervisor import ControllerSupervisor
+import pytest
+
+
+def feed(sup, t, x=0.0, z=0.15, pitch=0.0, rate=0.0):
+    sup.on_pose(t, x, z, pitch)
+    sup.on_imu(t, rate)
+    return sup.tick(t)
+
+
+def test_waits_for_both_inputs():
+    sup = ControllerSupervisor()
+    assert sup.tick(0.0) is None and sup.state == 'waiting'
+    sup.on_pose(0.0, 0.0, 0.0, 0.0)
+    assert sup.tick(0.05) is None and 'no imu' in sup.reason
+    assert feed(sup, 0.1) is not None and sup.state == 'active'
+
+
+def test_stale_inputs_stop_commands_and_it_resumes_by_itself():
+    sup = ControllerSupervisor({'input_timeout': 0.25})
+    t = 0.0
+    for _ in range(10):
+        assert feed(sup, t) is not None
+        t += 0.05
+    last = t - 0.05
+    # inputs stop: commands continue while they are younger than the timeout, then stop
+    outputs = []
+    while t < last + 0.5:
+        outputs.append((t, sup.tick(t)))
+        t += 0.05
+    sent = [tt for tt, out in outputs if out is not None]
+    assert sent and max(sent) - last <= 0.25 + 1e-9
+    assert all(out is None for tt, out in outputs if tt - last > 0.25 + 1e-9)
+    assert sup.state == 'stale' and 'input_timeout' in sup.reason
+    assert feed(sup, t) is not None and sup.state == 'active'
+
+
+def test_non_finite_inputs_never_become_a_command():
+    sup = ControllerSupervisor()
+    feed(sup, 0.0)
+    assert not sup.on_pose(0.05, math.nan, 0.0, 0.0)
+    assert sup.tick(0.05) is None and 'non-finite pose' in sup.reason
+    assert not sup.on_imu(0.1, math.inf)
+    assert sup.tick(0.1) is None
+    level, values = sup.diagnostics(0.1)
+    assert level == 2 and values['state'] == 'refused'
+    out = feed(sup, 0.15)
+    assert out is not None and math.isfinite(out.accel_z)
+
+
+def test_parameter_changes_are_validated():
+    sup = ControllerSupervisor()
+    ok, reason = sup.propose({'a': -1.0})
+    assert not ok and 'below the minimum' in reason
+    ok, reason = sup.propose({'k11': math.nan})
+    assert not ok and 'not finite' in reason
+    ok, reason = sup.propose({'rate_hz': 50.0})
+    assert not ok and 'read-only' in reason
+    ok, reason = sup.propose({'u1_min': 1.0, 'u1_max': 1.0})
+    assert not ok and 'u1_min' in reason
+    assert sup.config.a == 0.25                      # nothing changed
+    ok, reason = sup.propose({'a': 0.3})
+    assert ok and 'accepted, but the gains breaks' in reason and sup.config.a == 0.3
+
+
+def test_strict_gains_refuses_the_papers_gains():
+    with pytest.raises(ParamError, match='strict_gains'):
+        ControllerSupervisor({'strict_gains': True})
+    sup = ControllerSupervisor()
+    ok, reason = sup.propose({'strict_gains': True})
+    assert not ok and 'b >= 2c + delta' in reason
+    good = {'a': 1.4, 'b': 0.65, 'c': 0.3, 'd': 0.04}
+    assert sup.propose(good) == (True, '')
+    assert sup.propose({'strict_gains': True}) == (True, '')
+    ok, reason = sup.propose({'b': 0.12})
+    assert not ok and sup.config.b == 0.65
+
+
+def test_setpoint_changes_the_target_and_refuses_nan():
+    sup = ControllerSupervisor()
+    assert sup.set_setpoint(1.0, 2.0) == (True, '')
+    out = None
+    for k in range(5):
+        out = feed(sup, 0.05 * k, x=1.0, z=2.0)
+    assert out.accel_z == pytest.approx(frames.GRAVITY)
+    ok, _ = sup.set_setpoint(math.nan, 1.0)
+    assert not ok and sup.controller.setpoint == (1.0, 2.0)
+
+
+def test_diagnostics_report_ages_and_saturation():
+    sup = ControllerSupervisor()
+    for k in range(4):
+        feed(sup, 0.05 * k, pitch=math.radians(-6.0))
+    level, values = sup.diagnostics(0.2)
+    assert level == 1                              # active, but the paper's gains break (56)
+    assert values['pose_age_s'] == '0.050'
+    assert float(values['sigma_b_active_fraction']) == 1.0
+    assert 'breaks' in values['gains']

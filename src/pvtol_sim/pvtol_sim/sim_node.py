@@ -1,0 +1,187 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The sim node: model (2) on a steady timer, cmd_accel in, pose and imu out.
+
+Plumbing only: parameters, message conversion, timers, publishing.  The physics lives
+in ``plant``/``stepper``.  With ``publish_clock`` it publishes /clock and stamps every
+message with sim time (run the other nodes with use_sim_time); its own timer is on the
+steady clock, so it never waits for a clock it publishes itself.
+
+Without commands for ``command_timeout`` the simulated motors stop and the vehicle
+falls (onto the ground when ``ground_contact`` is on), as a vehicle whose autopilot
+loses its input would.
+"""
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, PoseStamped
+from nav_msgs.msg import Odometry
+from pvtol_control import frames
+from pvtol_control.paramspec import ParamError
+from pvtol_control.ros_params import changes, declare, result
+from pvtol_sim.params import NODE_NAME, SIM_PARAMS
+from pvtol_sim.plant import SimConfig
+from pvtol_sim.stepper import SimStepper
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu
+from visualization_msgs.msg import Marker
+
+SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                        history=HistoryPolicy.KEEP_LAST, depth=5)
+
+
+class SimNode(Node):
+    """ROS adapter of the simulated PVTOL."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.values = declare(self, SIM_PARAMS)
+        config = SimConfig.from_params(
+            {k: v for k, v in self.values.items() if k in SimConfig.__dataclass_fields__})
+        self.sim = SimStepper(config, self.values['realtime_factor'],
+                              self.values['publish_clock'])
+        self.publish_clock = self.values['publish_clock']
+        if self.publish_clock and self.get_parameter('use_sim_time').value:
+            raise ParamError('a node that publishes /clock must not use sim time itself')
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, SENSOR_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, 'pose', 10)
+        self.imu_pub = self.create_publisher(Imu, 'imu', 10)
+        self.truth_pub = self.create_publisher(Odometry, 'ground_truth', 10)
+        self.marker_pub = self.create_publisher(Marker, 'marker', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10) if self.publish_clock \
+            else None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.sim.tick_period, self._tick, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.refused_commands = 0
+        self.get_logger().info(
+            f'physics {config.physics_rate_hz:g} Hz, {self.sim.steps_per_tick} step(s) per '
+            f'{self.sim.tick_period * 1e3:.1f} ms tick, eps = {config.epsilon:g}, '
+            f'clock: {"sim time on /clock" if self.publish_clock else "wall"}')
+
+    def _on_set_parameters(self, params):
+        ok, reason = self.sim.reconfigure(changes(params))
+        if not ok:
+            self.get_logger().warning(f'parameter change refused: {reason}')
+        return result(ok, reason)
+
+    def _stamp(self, t):
+        if self.publish_clock:
+            return Time(nanoseconds=int(round(t * 1e9))).to_msg()
+        return self.get_clock().now().to_msg()
+
+    def _on_command(self, msg):
+        u1 = frames.u1_from_thrust_accel(msg.accel.linear.z)
+        try:
+            self.sim.command(u1, msg.accel.angular.y)
+        except ValueError as error:
+            self.refused_commands += 1
+            self.get_logger().warning(str(error), throttle_duration_sec=2.0)
+
+    def _tick(self):
+        out = self.sim.tick()
+        if self.clock_pub is not None:
+            self.clock_pub.publish(ClockMsg(clock=self._stamp(out.t)))
+        for t, x, z, pitch in out.poses:
+            msg = PoseStamped()
+            msg.header.stamp = self._stamp(t)
+            msg.header.frame_id = 'world'
+            msg.pose.position.x, msg.pose.position.z = x, z
+            q = frames.pitch_quaternion(pitch)
+            o = msg.pose.orientation
+            o.x, o.y, o.z, o.w = q
+            self.pose_pub.publish(msg)
+        for t, rate, pitch in out.imus:
+            msg = Imu()
+            msg.header.stamp = self._stamp(t)
+            msg.header.frame_id = 'base_link'
+            q = frames.pitch_quaternion(pitch)
+            o = msg.orientation
+            o.x, o.y, o.z, o.w = q
+            msg.angular_velocity.y = rate
+            msg.linear_acceleration_covariance[0] = -1.0    # not simulated
+            self.imu_pub.publish(msg)
+        if out.poses:
+            self._publish_truth(out.t, out.truth)
+
+    def _publish_truth(self, t, truth):
+        x, vx, z, vz, pitch, rate = truth
+        odom = Odometry()
+        odom.header.stamp = self._stamp(t)
+        odom.header.frame_id = 'world'
+        odom.child_frame_id = 'base_link'
+        odom.pose.pose.position.x, odom.pose.pose.position.z = x, z
+        q = frames.pitch_quaternion(pitch)
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        odom.twist.twist.linear.x, odom.twist.twist.linear.z = vx, vz
+        odom.twist.twist.angular.y = rate
+        self.truth_pub.publish(odom)
+        marker = Marker()
+        marker.header = odom.header
+        marker.ns, marker.id = 'pvtol', 0
+        marker.type, marker.action = Marker.CUBE, Marker.ADD
+        marker.pose = odom.pose.pose
+        marker.scale.x, marker.scale.y, marker.scale.z = 0.5, 0.5, 0.08
+        marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.1, 0.5, 0.9, 1.0
+        self.marker_pub.publish(marker)
+
+    def _publish_diagnostics(self):
+        motors = self.sim.motors_on()
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.OK if motors else DiagnosticStatus.WARN,
+            name=f'{self.get_name()}: plant', hardware_id='pvtol_sim',
+            message='flying on commands' if motors else
+            'no fresh command: motors stopped (the vehicle falls)')
+        x, vx, z, vz, pitch, rate = self.sim.plant.ros_state()
+        status.values = [KeyValue(key=k, value=v) for k, v in (
+            ('sim_time_s', f'{self.sim.t:.3f}'), ('x', f'{x:.4f}'), ('z', f'{z:.4f}'),
+            ('pitch', f'{pitch:.4f}'), ('motors_on', str(motors)),
+            ('refused_commands', str(self.refused_commands)))]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self._stamp(self.sim.t)
+        self.diag_pub.publish(msg)
+
+
+def main(args=None):
+    """Run the sim node until shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except ParamError as error:
+        print(f'pvtol_sim: refused to start: {error}', file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

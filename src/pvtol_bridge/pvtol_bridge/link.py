@@ -1,0 +1,187 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The MAVLink link: a pymavlink connection opened from a URL, and the signing key.
+
+This is the one class that touches sockets.  It makes no timing decisions: it sends
+what it is given and returns what has arrived, each message with the address it came
+from (UDP), so the bridge core can pin a listening socket to the vehicle it locked on.
+Every datagram is parsed defensively: random or truncated bytes become nothing, never
+an exception.
+"""
+
+import hashlib
+import os
+import socket
+
+os.environ.setdefault('MAVLINK20', '1')
+
+from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set first)
+
+URL_SCHEMES = ('udpin:', 'udpout:', 'tcp:', 'tcpin:', 'udp:')
+
+
+class LinkError(RuntimeError):
+    """The link could not be opened, or its settings were refused; says why."""
+
+
+def load_signing_key(path='', env='', environ=None):
+    """Return the 32-byte MAVLink 2 signing key from a file or an env variable, or None.
+
+    The text is either 64 hex digits (the key itself) or a passphrase, hashed with
+    SHA-256 as MAVProxy's ``signing setup`` does.  The key never sits in a params file:
+    only the path of the file or the name of the variable does.
+    """
+    environ = os.environ if environ is None else environ
+    if path and env:
+        raise LinkError('give signing_key_file or signing_key_env, not both')
+    if path:
+        try:
+            with open(path, 'rb') as stream:
+                raw = stream.read()
+        except OSError as error:
+            raise LinkError(f'cannot read signing key file {path}: {error.strerror}') from None
+        text = raw.decode('utf-8', errors='replace').strip()
+        if len(raw) == 32 and not text.isprintable():
+            return bytes(raw)
+    elif env:
+        if env not in environ:
+            raise LinkError(f'signing key variable {env} is not set')
+        text = environ[env].strip()
+    else:
+        return None
+    if not text:
+        raise LinkError('the signing key is empty')
+    try:
+        if len(text) == 64:
+            return bytes.fromhex(text)
+    except ValueError:
+        pass
+    return hashlib.sha256(text.encode('utf-8')).digest()
+
+
+def check_url(url):
+    """Raise LinkError unless ``url`` is a pymavlink device this project supports."""
+    if not isinstance(url, str) or not url:
+        raise LinkError('url is empty')
+    if url.startswith(URL_SCHEMES):
+        host_port = url.split(':', 1)[1]
+        if host_port.count(':') != 1:
+            raise LinkError(f'{url}: expected SCHEME:HOST:PORT')
+        port = host_port.split(':')[1]
+        if not port.isdigit() or int(port) > 65535:
+            raise LinkError(f'{url}: bad port {port!r}')
+        return url
+    if url.startswith('/') or url.upper().startswith('COM'):
+        return url
+    raise LinkError(f'{url}: not udpin:/udpout:/tcp:HOST:PORT or a serial device path')
+
+
+class MavlinkLink:
+    """A pymavlink connection with sender addresses, pinning and signing."""
+
+    def __init__(self, url, source_system=255, source_component=190, baud=57600,
+                 signing_key=None):
+        check_url(url)
+        try:
+            self.conn = mavutil.mavlink_connection(
+                url, baud=baud, source_system=source_system,
+                source_component=source_component, autoreconnect=True)
+        except (OSError, ValueError) as error:
+            raise LinkError(f'cannot open {url}: {error}') from None
+        self.url = url
+        self.mav = self.conn.mav
+        self.mav.robust_parsing = True
+        self.signing = signing_key is not None
+        if self.signing:
+            if len(signing_key) != 32:
+                raise LinkError('the signing key must be 32 bytes')
+            self.conn.setup_signing(signing_key, sign_outgoing=True,
+                                    allow_unsigned_callback=None)
+        self._udp = isinstance(self.conn, mavutil.mavudp)
+        self.bad_frames = 0
+        self.send_errors = 0
+        self._pinned = False
+
+    @property
+    def local_port(self):
+        """The local UDP port (useful when bound to port 0), else None."""
+        if self._udp:
+            return self.conn.port.getsockname()[1]
+        return None
+
+    def pin(self, address):
+        """Send only to ``address`` from now on (a listening UDP socket's vehicle)."""
+        if self._udp and self.conn.udp_server and address is not None:
+            self.conn.clients = {address}
+            self.conn.clients_last_alive = {address: 0.0}
+            self._pinned = True
+
+    def send(self, message):
+        """Pack and send one pymavlink message object; socket errors are swallowed."""
+        try:
+            self.mav.send(message)
+        except (OSError, ValueError, TypeError):
+            self.send_errors += 1
+
+    def _parse(self, data):
+        try:
+            messages = self.mav.parse_buffer(data) or []
+        except Exception:  # noqa: B902  (pymavlink raises many kinds on garbage)
+            self.bad_frames += 1
+            return []
+        good = []
+        for m in messages:
+            if m.get_type() == 'BAD_DATA':
+                self.bad_frames += 1
+            else:
+                good.append(m)
+        return good
+
+    def receive(self, limit=1000):
+        """Return the messages that have arrived, as (message, sender address) pairs."""
+        out = []
+        if self._udp:
+            for _ in range(limit):
+                try:
+                    data, address = self.conn.port.recvfrom(65535)
+                except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                    break
+                except OSError:
+                    break
+                if self.conn.udp_server and not self._pinned:
+                    self.conn.clients.add(address)
+                    self.conn.clients_last_alive[address] = 0.0
+                out.extend((m, address) for m in self._parse(data))
+            return out
+        for _ in range(limit):
+            try:
+                m = self.conn.recv_msg()
+            except Exception:  # noqa: B902
+                self.bad_frames += 1
+                break
+            if m is None:
+                break
+            if m.get_type() == 'BAD_DATA':
+                self.bad_frames += 1
+                continue
+            out.append((m, None))
+        return out
+
+    def close(self):
+        """Close the connection."""
+        try:
+            self.conn.close()
+        except (OSError, socket.error):
+            pass

@@ -29,7 +29,7 @@ setup(
         (os.path.join('share', package_name, 'launch'), glob('launch/*.launch.py')),
         (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
     ],
-    install_requires=['setuptools', 'PyYAML'],
+    install_requires=['setuptools', 'PyYAML', 'numpy', 'matplotlib'],
     zip_safe=True,
     maintainer='PVTOL node suite team',
     maintainer_email='pvtol-suite@example.com',

@@ -87,12 +87,15 @@ def solve_dare(a, b, q, r, tol=1e-14, max_iter=100):
     gk = b @ np.linalg.solve(r, b.T)
     hk = q.copy()
     for _ in range(max_iter):
-        w = eye + gk @ hk
-        w_a = np.linalg.solve(w, ak)
-        w_g = np.linalg.solve(w, gk)
-        h_next = hk + ak.T @ hk @ w_a
-        gk = gk + ak @ w_g @ ak.T
-        ak = ak @ w_a
+        with np.errstate(all='ignore'):
+            w = eye + gk @ hk
+            w_a = np.linalg.solve(w, ak)
+            w_g = np.linalg.solve(w, gk)
+            h_next = hk + ak.T @ hk @ w_a
+            gk = gk + ak @ w_g @ ak.T
+            ak = ak @ w_a
+        if not np.all(np.isfinite(h_next)):
+            break
         done = np.max(np.abs(h_next - hk)) <= tol * max(1.0, np.max(np.abs(h_next)))
         hk = 0.5 * (h_next + h_next.T)
         if done:

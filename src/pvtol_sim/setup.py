@@ -33,6 +33,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = pvtol_sim.sim_node:main',
+            'mavlink_vehicle = pvtol_sim.mavlink_vehicle:main',
         ],
     },
 )

@@ -1,0 +1,357 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Bridge core and MAVLink vehicle simulator over real UDP on loopback (127.0.0.1 only)."""
+
+import dataclasses
+import os
+import random
+import socket
+import threading
+import time
+
+from hypothesis import given, HealthCheck, settings, strategies as st
+from pvtol_bridge.link import MavlinkLink
+from pvtol_control.configfiles import find_config
+from pvtol_sim.mavlink_runner import make_bridge, simulate_mavlink
+from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
+from pvtol_sim.runner import Scenario, simulate, summarize
+import pytest
+
+os.environ.setdefault('MAVLINK20', '1')
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
+
+G = 9.80665
+KEY_ENV = 'PVTOL_TEST_MAVLINK_KEY'
+
+
+def paper():
+    return Scenario.from_file(find_config('paper.yaml'))
+
+
+def near_hover(pitch0=-0.035):
+    sc = paper()
+    return dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, z0=0.15, pitch0=pitch0))
+
+
+def free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def pair(vehicle_overrides=None, bridge_overrides=None, scenario=None):
+    """Return a bridge (udpin, free port) and a vehicle (udpout to it), not yet talking."""
+    bridge = make_bridge(dict({'url': 'udpin:127.0.0.1:0'}, **(bridge_overrides or {})))
+    values, _ = vehicle_params((), dict(
+        {'url': f'udpout:127.0.0.1:{bridge.link.local_port}'}, **(vehicle_overrides or {})))
+    vehicle = make_vehicle(values, (scenario or paper()).sim)
+    return bridge, vehicle
+
+
+def run_until(bridge, vehicle, t, stop, done, command=True, realtime=False):
+    """Step both ends at 100 Hz from t until done(t) or stop; the bridge ticks at 20 Hz."""
+    start = time.monotonic()
+    i = 0
+    while t < stop and not done(t):
+        i += 1
+        t += 0.01
+        if realtime:
+            time.sleep(max(0.0, start + i * 0.01 - time.monotonic()))
+        vehicle.poll(t)
+        vehicle.step(t)
+        bridge.poll(t)
+        if i % 5 == 0:
+            if command:
+                bridge.set_command(t, G, 0.0)
+            bridge.tick(t)
+    return t
+
+
+def armed_and_enabled(bridge, vehicle, realtime=False):
+    t = run_until(bridge, vehicle, 0.0, 5.0, lambda t: bridge.link_up(t), realtime=realtime)
+    assert bridge.request_arm(True, t)[0]
+    t = run_until(bridge, vehicle, t, 10.0, lambda t: bridge.state == 'holding',
+                  realtime=realtime)
+    assert vehicle.armed
+    bridge.set_command(t, G, 0.0)
+    ok, why = bridge.request_enable(True, t)
+    assert ok, why
+    return t
+
+
+def close(*things):
+    for thing in things:
+        getattr(thing, 'link', thing).close()
+
+
+def test_closed_loop_hover_through_mavlink_settles_like_the_embedded_runner():
+    sc = paper()
+    rows, bridge, vehicle = simulate_mavlink(sc, 60.0, realtime=False)
+    s = summarize(rows, sc.setpoint)
+    ref = summarize(simulate(sc, 60.0), sc.setpoint)
+    assert abs(s['final_x']) < 0.01 and abs(s['final_z'] - 0.15) < 0.005
+    assert abs(s['final_pitch_deg']) < 0.5
+    for key in ('settle_time_x', 'settle_time_z', 'settle_time_pitch'):
+        assert s[key] is not None and abs(s[key] - ref[key]) < 2.0, (key, s[key], ref[key])
+    assert vehicle.accepted_overrides == pytest.approx(60 * 20, abs=30)
+    assert vehicle.rejected_overrides == 0
+
+
+def test_overrides_from_system_255_at_20_hz_with_untouched_channels_at_ignore():
+    rows, bridge, vehicle = simulate_mavlink(near_hover(), 2.0, realtime=True)
+    log = [entry for entry in vehicle.override_log if entry[2][2] not in (0, 1100)]
+    assert {sender for _, sender, _ in log} == {255}
+    times = [t for t, _, _ in log]
+    rate = (len(times) - 1) / (times[-1] - times[0])
+    assert 18.0 <= rate <= 22.0, rate
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    assert max(gaps) < 0.12
+    for _, _, values in log:
+        assert values[0] == 65535 and values[3:8] == (65535,) * 5
+        assert values[8:] == (0,) * 10
+        assert 1100 <= values[1] <= 1900 and 1100 <= values[2] <= 1900
+    assert abs(rows['z'][-1] - 0.15) < 0.02
+
+
+def test_commands_stop_failsafe_reaches_the_vehicle_within_250_ms():
+    bridge, vehicle = pair(scenario=near_hover())
+    vehicle.paused = True
+    try:
+        t = armed_and_enabled(bridge, vehicle, realtime=True)
+        vehicle.paused = False
+        t = run_until(bridge, vehicle, t, t + 0.5, lambda t: False, realtime=True)
+        last_command = bridge.command[0]
+        wall_last = time.monotonic()
+        t = run_until(bridge, vehicle, t, t + 1.0, lambda t: vehicle.mode == 9,
+                      command=False, realtime=True)
+        latency = time.monotonic() - wall_last
+        assert vehicle.mode == 9 and 'stale' in bridge.failsafe
+        assert t - last_command <= 0.25 and latency <= 0.25, (t - last_command, latency)
+    finally:
+        close(bridge, vehicle)
+
+
+def test_arming_interlock_refuses_throttle_high():
+    bridge, vehicle = pair()
+    try:
+        run_until(bridge, vehicle, 0.0, 2.0, lambda t: bridge.link_up(t))
+        target = bridge.link.conn
+        values = [65535] * 8 + [0] * 10
+        values[2] = 1600
+        target.mav.rc_channels_override_send(1, 1, *values)
+        target.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        vehicle.poll(1.0)
+        assert not vehicle.armed and 'Arm: Throttle too high' in vehicle.statustexts
+        values[2] = 1100
+        target.mav.rc_channels_override_send(1, 1, *values)
+        target.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        vehicle.poll(1.1)
+        assert vehicle.armed
+        assert [r for _, c, r in vehicle.commands if c == 400] == [
+            mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_ACCEPTED]
+    finally:
+        close(bridge, vehicle)
+
+
+def test_foreign_system_ids_are_ignored_both_ways():
+    bridge, vehicle = pair()
+    try:
+        run_until(bridge, vehicle, 0.0, 2.0, lambda t: bridge.link_up(t))
+        port = bridge.link.local_port
+        intruder = MavlinkLink(f'udpout:127.0.0.1:{port}', 42, 1)
+        intruder.send(mavlink.MAVLink_heartbeat_message(2, 3, 128, 9, 4, 3))
+        intruder.send(mavlink.MAVLink_attitude_message(0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0))
+        time.sleep(0.02)
+        samples = bridge.poll(3.0)
+        assert samples == [] and bridge.foreign_messages == 2 and not bridge.armed
+        vehicle_port = free_port()
+        values, _ = vehicle_params((), {'url': f'udpin:127.0.0.1:{vehicle_port}'})
+        lone = make_vehicle(values, paper().sim)
+        rogue = MavlinkLink(f'udpout:127.0.0.1:{vehicle_port}', 42, 190)
+        rogue.send(mavlink.MAVLink_rc_channels_override_message(
+            1, 1, 1500, 1500, 1500, 65535, 65535, 65535, 65535, 65535, *([0] * 10)))
+        time.sleep(0.02)
+        lone.poll(0.0)
+        assert (lone.accepted_overrides, lone.rejected_overrides) == (0, 1)
+        assert lone.rc(3, 0.0) is None
+        close(intruder, lone, rogue)
+    finally:
+        close(bridge, vehicle)
+
+
+class LossyRelay(threading.Thread):
+    """A UDP relay on loopback that drops ``loss`` of the datagrams and delays the rest."""
+
+    def __init__(self, target_port, loss=0.2, jitter=0.03, seed=1):
+        super().__init__(daemon=True)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(('127.0.0.1', 0))
+        self.sock.settimeout(0.002)
+        self.port = self.sock.getsockname()[1]
+        self.target = ('127.0.0.1', target_port)
+        self.loss, self.jitter = loss, jitter
+        self.rng = random.Random(seed)
+        self.other = None
+        self.running = True
+        self.queue = []
+        self.dropped = self.passed = 0
+
+    def run(self):
+        while self.running:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+                if addr != self.target:
+                    self.other = addr
+                dest = self.other if addr == self.target else self.target
+                if dest is not None:
+                    if self.rng.random() < self.loss:
+                        self.dropped += 1
+                    else:
+                        self.passed += 1
+                        self.queue.append((time.monotonic() + self.rng.uniform(0, self.jitter),
+                                           data, dest))
+            except (socket.timeout, OSError):
+                pass
+            now = time.monotonic()
+            due = [q for q in self.queue if q[0] <= now]
+            self.queue = [q for q in self.queue if q[0] > now]
+            for _, data, dest in due:
+                self.sock.sendto(data, dest)
+
+    def stop(self):
+        self.running = False
+        self.join(1.0)
+        self.sock.close()
+
+
+def test_lossy_relay_with_jitter_still_hovers():
+    bridge_port = free_port()
+    relay = LossyRelay(bridge_port)
+    relay.start()
+    try:
+        sc = near_hover(pitch0=-0.03)
+        rows, bridge, vehicle = simulate_mavlink(
+            sc, 5.0, bridge_values={'url': f'udpin:127.0.0.1:{bridge_port}'},
+            vehicle_values={'url': f'udpout:127.0.0.1:{relay.port}'}, realtime=True)
+    finally:
+        relay.stop()
+    assert relay.dropped > 0.1 * (relay.dropped + relay.passed)
+    assert bridge.failsafe in (None, 'disabled by request', 'shutdown')
+    assert max(abs(z - 0.15) for z in rows['z']) < 0.03
+    assert abs(rows['pitch'][-1]) < abs(sc.sim.pitch0) * 0.5
+    ref = simulate(sc, 5.0)      # the same flight without MAVLink, loss or jitter
+    assert max(abs(x) for x in rows['x']) < 2.0 * max(abs(x) for x in ref['x']) + 0.05
+
+
+def test_with_signing_unsigned_frames_change_nothing(monkeypatch):
+    monkeypatch.setenv(KEY_ENV, 'correct horse battery staple')
+    sc = near_hover()
+    rows, bridge, vehicle = simulate_mavlink(sc, 3.0, bridge_values={'signing_key_env': KEY_ENV},
+                                             realtime=False)
+    assert vehicle.link.signing and bridge.link.signing
+    assert abs(rows['z'][-1] - 0.15) < 0.01 and vehicle.accepted_overrides >= 55
+    port = free_port()
+    values, _ = vehicle_params((), {'url': f'udpin:127.0.0.1:{port}', 'signing_key_env': KEY_ENV})
+    signed = make_vehicle(values, sc.sim)
+    unsigned = MavlinkLink(f'udpout:127.0.0.1:{port}', 255, 190)
+    try:
+        low = [65535] * 8 + [0] * 10
+        low[2] = 1100
+        unsigned.send(mavlink.MAVLink_rc_channels_override_message(1, 1, *low))
+        unsigned.send(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+        unsigned.send(mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 9, 0, 0, 0, 0, 0))
+        time.sleep(0.02)
+        signed.poll(0.0)
+        assert signed.accepted_overrides == 0 and signed.commands == []
+        assert not signed.armed and signed.mode == 0 and signed.link.bad_frames == 3
+    finally:
+        close(signed, unsigned)
+
+
+def _frames():
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    msgs = [mavlink.MAVLink_rc_channels_override_message(
+                1, 1, 1500, 1500, 1500, 65535, 65535, 65535, 65535, 65535, *([0] * 10)),
+            mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0),
+            mavlink.MAVLink_heartbeat_message(2, 3, 128, 0, 4, 3),
+            mavlink.MAVLink_attitude_message(0, 0.0, 0.1, 0.0, 0.0, 0.1, 0.0)]
+    return [m.pack(mav) for m in msgs]
+
+
+FRAMES = _frames()
+
+
+@pytest.fixture(scope='module')
+def fuzz_pair():
+    bridge, vehicle = pair()
+    vehicle_port = free_port()
+    values, _ = vehicle_params((), {'url': f'udpin:127.0.0.1:{vehicle_port}'})
+    target = make_vehicle(values, paper().sim)
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    run_until(bridge, vehicle, 0.0, 2.0, lambda t: bridge.link_up(t))
+    yield bridge, target, sender, vehicle_port
+    sender.close()
+    close(bridge, vehicle, target)
+
+
+@settings(max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.one_of(st.binary(max_size=300),
+                 st.tuples(st.sampled_from(FRAMES), st.integers(0, 60), st.binary(max_size=4))
+                 .map(lambda f: f[0][:f[1]] + f[2]),
+                 st.tuples(st.sampled_from(FRAMES), st.integers(0, 59), st.integers(0, 255))
+                 .map(lambda f: f[0][:f[1]] + bytes([f[2]]) + f[0][f[1] + 1:])))
+def test_random_and_truncated_frames_crash_nothing(fuzz_pair, data):
+    bridge, target, sender, vehicle_port = fuzz_pair
+    sender.sendto(data, ('127.0.0.1', vehicle_port))
+    sender.sendto(data, ('127.0.0.1', bridge.link.local_port))
+    time.sleep(0.001)
+    target.poll(1.0)
+    target.step(1.0)
+    for sample in bridge.poll(1.0):
+        assert all(v == v and abs(v) != float('inf') for v in sample)
+    assert bridge.tick(1.0).kind in ('none', 'override', 'release')
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(width=32, allow_nan=True, allow_infinity=True),
+                min_size=6, max_size=6))
+def test_non_finite_telemetry_never_becomes_a_sample(values):
+    from pvtol_bridge.core import Bridge, BridgeConfig
+    from pvtol_bridge.rc_mapping import RcMapping
+
+    class Quiet:
+        def send(self, message):
+            pass
+
+        def receive(self):
+            return []
+
+    core = Bridge(BridgeConfig(), RcMapping(), Quiet())
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    rx = mavlink.MAVLink(None)
+
+    def wire(m):
+        return rx.parse_buffer(m.pack(mav))[0]
+
+    core.handle(wire(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)), None, 0.0)
+    a, b, c, d, e, f = values
+    for msg in (mavlink.MAVLink_attitude_message(0, a, b, c, d, e, f),
+                mavlink.MAVLink_attitude_message(0, 0.0, 0.1, 0.0, 0.0, 0.1, 0.0),
+                mavlink.MAVLink_local_position_ned_message(0, a, b, c, d, e, f)):
+        sample = core.handle(wire(msg), None, 1.0)
+        if sample is not None:
+            assert all(v == v and abs(v) != float('inf') for v in sample)

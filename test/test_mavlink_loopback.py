@@ -355,3 +355,23 @@ def test_non_finite_telemetry_never_becomes_a_sample(values):
         sample = core.handle(wire(msg), None, 1.0)
         if sample is not None:
             assert all(v == v and abs(v) != float('inf') for v in sample)
+
+
+def test_config_files_validate():
+    from pvtol_bridge.core import configs_from_params
+    from pvtol_bridge.params import BRIDGE_PARAMS
+    from pvtol_control.paramspec import load_params_file
+    for name, profile in (('mavlink_ardupilot.yaml', 'ardupilot'), ('mavlink_px4.yaml', 'px4')):
+        values = load_params_file(find_config(name), 'pvtol_bridge', BRIDGE_PARAMS)
+        assert configs_from_params(values)[0].profile == profile
+    values, sim = vehicle_params((find_config('mavlink_ardupilot.yaml'),))
+    assert values['gcs_system_id'] == 255 and values['hover_throttle'] == 0.35
+
+
+def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
+    from pvtol_sim.__main__ import main
+    rc = main(['--backend', 'mavlink', '--duration', '1.0', '--no-plot',
+               '--csv', str(tmp_path / 'm.csv')])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert '"final_z"' in out and (tmp_path / 'm.csv').read_text().startswith('t,x,z')

@@ -53,6 +53,15 @@ def build_parser():
     parser.add_argument('--plot', default=os.path.join('out', 'pvtol.png'),
                         help='figure path (default: out/pvtol.png)')
     parser.add_argument('--no-plot', action='store_true', help='do not draw the figure')
+    parser.add_argument('--backend', choices=('embedded', 'mavlink'), default='embedded',
+                        help='embedded: the plant in this process (default); mavlink: '
+                             'controller -> bridge core -> UDP -> MAVLink vehicle simulator, '
+                             'in real time')
+    parser.add_argument('--mavlink-url', default=None,
+                        help='with --backend mavlink: talk to this external vehicle '
+                             '(pymavlink URL) instead of starting the simulator')
+    parser.add_argument('--arm', action='store_true',
+                        help='with --mavlink-url: arm and enable (otherwise only listen)')
     return parser
 
 
@@ -123,7 +132,11 @@ def main(argv=None):
             raise ParamError(f'--duration must be positive, got {args.duration!r}')
         path = find_config(args.config)
         scenario = override(Scenario.from_file(path), args.epsilon, args.pitch0_deg)
-        rows = simulate(scenario, args.duration)
+        if args.backend == 'mavlink':
+            from pvtol_sim.mavlink_runner import run_from_args
+            rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm)
+        else:
+            rows = simulate(scenario, args.duration)
     except (ParamError, FileNotFoundError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2

@@ -195,6 +195,26 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     return rows, bridge, vehicle
 
 
+def run_from_args(scenario, duration, path, url=None, arm=False):
+    """Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
+
+    The bridge and vehicle sections of the params file apply (pvtol_bridge,
+    pvtol_mavlink_vehicle); errors become ParamError so the command line reports them.
+    """
+    from pvtol_bridge.link import LinkError
+    from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME as BRIDGE_NODE
+    from pvtol_control.paramspec import load_params_file
+    bridge_values = load_params_file(path, BRIDGE_NODE, BRIDGE_PARAMS)
+    if url is None:
+        bridge_values.pop('url')
+    try:
+        rows, _, _ = simulate_mavlink(scenario, duration, bridge_values, url=url, arm=arm,
+                                      realtime=True, paths=(path,))
+    except (HandshakeError, LinkError) as error:
+        raise ParamError(f'mavlink backend: {error}') from None
+    return rows
+
+
 def ccfg_timeout(scenario):
     """Return the age beyond which the runner's controller ignores telemetry [s]."""
     return 0.25

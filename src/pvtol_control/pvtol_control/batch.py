@@ -165,6 +165,9 @@ class _DirectKernel:
     def state(self):
         return tuple(self.s)
 
+    def checksum(self):
+        return self.s.sum()
+
     def compress(self, keep):
         self.s = self.s[:, keep]
         self.eps = self.eps[keep]
@@ -220,8 +223,13 @@ class _DirectKernel:
 class _RotationKernel:
     """The same RK4 step with the stage angles as complex rotations (see the module doc).
 
-    Per physics step: 16 in-place complex array operations and no sine or cosine.
+    Per physics step: 16 in-place complex array operations and no sine or cosine.  The
+    rotation z = exp(i theta) is carried from hold to hold and recomputed from theta every
+    ``REANCHOR`` holds, so that rounding in the products cannot build up (it stays near
+    1e-15); beta, which depends on the new u2, is computed at every hold.
     """
+
+    REANCHOR = 20
 
     def __init__(self, x, vx, y, vy, th, w, h, eps, dx, dy, ground):
         n = np.shape(th)[0]
@@ -239,9 +247,14 @@ class _RotationKernel:
 
     def _alloc(self, n):
         self.buf = np.empty((11, n), complex)
+        self.z = np.empty(n, complex)
+        self._since_anchor = self.REANCHOR
 
     def state(self):
         return self.p.real, self.v.real, self.p.imag, self.v.imag, self.th, self.w
+
+    def checksum(self):
+        return self.p.sum() + self.v.sum() + self.w.sum()
 
     def compress(self, keep):
         self.p, self.v = self.p[keep], self.v[keep]
@@ -254,9 +267,13 @@ class _RotationKernel:
         z1, z2, z3, z4, rb, cq, q2, wp, wv, tmp, t23 = self.buf
         z = z4
         th0, w0 = self.th, self.w
-        # Anchor: z1 = exp(i theta), rb = exp(i beta_0), cq = exp(-i e), q2 = exp(2 i e).
-        np.cos(th0, out=z1.real)
-        np.sin(th0, out=z1.imag)
+        # z1 = exp(i theta), rb = exp(i beta_0), cq = exp(-i e), q2 = exp(2 i e).
+        if self._since_anchor >= self.REANCHOR:
+            np.cos(th0, out=self.z.real)
+            np.sin(th0, out=self.z.imag)
+            self._since_anchor = 0
+        self._since_anchor += 1
+        z1[:] = self.z
         e = (0.25 * h * h) * u2
         beta = 0.5 * h * w0 + e
         np.cos(beta, out=rb.real)
@@ -303,6 +320,7 @@ class _RotationKernel:
                 if down.any():
                     p.imag[down] = 0.0
                     v[down] = 0.0
+        self.z[:] = z1
         t = n_steps * h
         self.th = th0 + t * w0 + (0.5 * t * t) * u2
         self.w = w0 + t * u2
@@ -317,7 +335,8 @@ _KERNELS = {'direct': _DirectKernel, 'rotation': _RotationKernel}
 
 
 def _sat(x, eta):
-    return np.clip(x, -eta, eta)
+    # sigma_eta of (17); np.minimum/np.maximum: the same values as np.clip, less overhead.
+    return np.minimum(np.maximum(x, -eta), eta)
 
 
 def nested_u2(ex, vx, th, w, a, b, c, d):
@@ -435,7 +454,9 @@ def simulate(settings, epsilon, pitch0, duration, controller='nested', lqr_gain=
                 take_imu(state)
             x_t, vx_t, y_t, vy_t, th_t, w_t = state
             # Divergence: freeze (take out) what is not finite or tipped over.
-            ok = (np.abs(th_t) <= limit) & np.isfinite(x_t + vx_t + y_t + vy_t + w_t)
+            ok = np.abs(th_t) <= limit
+            if not np.isfinite(kernel.checksum()):
+                ok &= np.isfinite(x_t + vx_t + y_t + vy_t + w_t)
             if not ok.all():
                 bad = ~ok
                 fail_time[idx[bad]] = t

@@ -1,0 +1,161 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The bridge node ``pvtol_bridge``: plumbing between ROS topics and ``core.Bridge``.
+
+Subscribes ``cmd_accel``; publishes ``pose``, ``imu``, ``~/mavlink_out`` (what it sends:
+the 18 override values, or MANUAL_CONTROL x, y, z, r) and ``/diagnostics``; services
+``~/enable`` and ``~/arm`` (std_srvs/SetBool).  One steady-clock timer at ``rate_hz``
+polls the link and ticks the core with ``time.monotonic()``; every decision is the
+core's.  On shutdown the core's failsafe runs before the link closes.
+"""
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, PoseStamped
+from pvtol_bridge.core import Bridge, configs_from_params, PoseSample
+from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
+from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
+from pvtol_control.paramspec import ParamError
+from pvtol_control.rosnode import changes, declare, result, spin
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Header, Int32MultiArray
+from std_srvs.srv import SetBool
+
+
+class BridgeNode(Node):
+    """ROS adapter of the bridge core."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self.values = declare(self, BRIDGE_PARAMS)
+        config, mapping, merged = configs_from_params(self.values)
+        try:
+            key = load_signing_key(merged['signing_key_file'], merged['signing_key_env'])
+            link = MavlinkLink(merged['url'], config.source_system, config.source_component,
+                               merged['baud'], signing_key=key)
+        except LinkError as error:
+            raise ParamError(str(error)) from None
+        self.core = Bridge(config, mapping, link)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.pose_pub = self.create_publisher(PoseStamped, 'pose', 10)
+        self.imu_pub = self.create_publisher(Imu, 'imu', 10)
+        self.out_pub = self.create_publisher(Int32MultiArray, '~/mavlink_out', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(AccelStamped, 'cmd_accel', self._on_cmd,
+                                 qos_profile_sensor_data)
+        self.create_service(SetBool, '~/enable', self._on_enable)
+        self.create_service(SetBool, '~/arm', self._on_arm)
+        self.timer = self.create_timer(1.0 / config.rate_hz, self._on_tick,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._last_diag = 0.0
+        self.get_logger().info(f'MAVLink on {merged["url"]} as system '
+                               f'{config.source_system}; failsafe {config.failsafe_action}')
+
+    def _on_set_parameters(self, params):
+        proposed = dict(self.values, **changes(params))
+        try:
+            config, mapping, merged = configs_from_params(proposed)
+        except ParamError as error:
+            return result(False, str(error))
+        self.values = merged
+        self.core.config, self.core.mapping = config, mapping
+        return result(True)
+
+    def _on_cmd(self, msg):
+        self.core.set_command(time.monotonic(), msg.accel.linear.z, msg.accel.angular.y)
+
+    def _on_enable(self, request, response):
+        response.success, response.message = self.core.request_enable(
+            request.data, time.monotonic())
+        self.get_logger().info(f'enable {request.data}: {response.message}')
+        return response
+
+    def _on_arm(self, request, response):
+        response.success, response.message = self.core.request_arm(
+            request.data, time.monotonic())
+        self.get_logger().info(f'arm {request.data}: {response.message}')
+        return response
+
+    def _on_tick(self):
+        now = time.monotonic()
+        stamp = self.get_clock().now().to_msg()
+        for sample in self.core.poll(now):
+            if isinstance(sample, PoseSample):
+                self.pose_pub.publish(self._pose(sample, stamp))
+            else:
+                self.imu_pub.publish(self._imu(sample, stamp))
+        sent = self.core.tick(now)
+        if sent.kind != 'none':
+            self.out_pub.publish(Int32MultiArray(data=list(sent.values)))
+        if now - self._last_diag >= 1.0 or sent.kind == 'release':
+            self._last_diag = now
+            self.diag_pub.publish(self._diagnostics(now, stamp))
+
+    @staticmethod
+    def _orientation(q, pitch):
+        q.x, q.y, q.z, q.w = 0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)
+
+    def _pose(self, sample, stamp):
+        msg = PoseStamped()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'world'
+        msg.pose.position.x = sample.x
+        msg.pose.position.z = sample.z
+        self._orientation(msg.pose.orientation, sample.pitch)
+        return msg
+
+    def _imu(self, sample, stamp):
+        msg = Imu()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'base_link'
+        self._orientation(msg.orientation, sample.pitch)
+        msg.angular_velocity.y = sample.pitch_rate
+        msg.linear_acceleration_covariance[0] = -1.0   # not measured
+        return msg
+
+    def _diagnostics(self, now, stamp):
+        status = self.core.status(now)
+        level = DiagnosticStatus.OK
+        if status['link'] != 'up':
+            level = DiagnosticStatus.ERROR
+        elif status['failsafe']:
+            level = DiagnosticStatus.WARN
+        message = status['failsafe'] or f'link {status["link"]}, {status["override"]}'
+        diag = DiagnosticStatus(level=level, name=f'{self.get_name()}: MAVLink',
+                                message=message, hardware_id=self.values['url'])
+        diag.values = [KeyValue(key=k, value=str(v)) for k, v in status.items()]
+        return DiagnosticArray(header=Header(stamp=stamp), status=[diag])
+
+    def destroy_node(self):
+        """Run the failsafe (land or release), close the link, then destroy the node."""
+        core = getattr(self, 'core', None)
+        if core is not None:
+            core.shutdown(time.monotonic())
+            core.link.close()
+        super().destroy_node()
+
+
+def main(args=None):
+    """Run the bridge node: init, node, spin; clean shutdown in any case."""
+    return spin(BridgeNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

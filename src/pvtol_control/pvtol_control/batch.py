@@ -96,6 +96,9 @@ class BatchSettings:
     def from_file(cls, path):
         """Read the pvtol_controller and pvtol_sim sections of a ROS 2 params file."""
         gains = load_params_file(path, NODE_NAME, CONTROLLER_PARAMS)
+        if gains['u1_min'] >= gains['u1_max']:     # as ControllerConfig.from_params
+            raise ParamError(f'{path}: u1_min ({gains["u1_min"]}) must be below u1_max '
+                             f'({gains["u1_max"]})')
         raw = load_params_file(path, SIM_NODE)
         return cls(gains, sim_settings(raw, str(path)))
 

@@ -26,6 +26,7 @@ setup(
     ],
     install_requires=['setuptools', 'pvtol_control', 'pymavlink'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='PVTOL node suite team',
     maintainer_email='pvtol-suite@example.com',
     description='MAVLink bridge from cmd_accel to RC overrides, and telemetry to pose and imu.',

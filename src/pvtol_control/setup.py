@@ -31,6 +31,7 @@ setup(
     ],
     install_requires=['setuptools', 'PyYAML', 'numpy', 'matplotlib'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='PVTOL node suite team',
     maintainer_email='pvtol-suite@example.com',
     description="The paper's PVTOL controller, its gain checker and the controller node.",

@@ -26,6 +26,7 @@ setup(
     ],
     install_requires=['setuptools', 'pvtol_control', 'matplotlib', 'pymavlink'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='PVTOL node suite team',
     maintainer_email='pvtol-suite@example.com',
     description='The PVTOL model, the embedded runner and the sim node.',

@@ -24,11 +24,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PointStamped, PoseStamped, TwistStamped
 from pvtol_control import frames
 from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME
-from pvtol_control.paramspec import ParamError
-from pvtol_control.ros_params import changes, declare, result
+from pvtol_control.rosnode import changes, declare, result, spin
 from pvtol_control.supervisor import ControllerSupervisor
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
@@ -96,8 +93,11 @@ class ControllerNode(Node):
         out = self.supervisor.tick(stamp.nanoseconds * 1e-9)
         state = self.supervisor.state
         if state != self._last_state:
-            log = self.get_logger().info if state == 'active' else self.get_logger().warning
-            log(f'{state}: {self.supervisor.reason}')
+            # one call site per severity: rclpy refuses to change it between calls
+            if state == 'active':
+                self.get_logger().info(f'{state}: {self.supervisor.reason}')
+            else:
+                self.get_logger().warning(f'{state}: {self.supervisor.reason}')
             self._last_state = state
         if out is None:
             if state != 'waiting':
@@ -127,22 +127,8 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    """Run the controller node until shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except ParamError as error:
-        print(f'pvtol_controller: refused to start: {error}', file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the node until shutdown; return the exit status."""
+    return spin(ControllerNode, args)
 
 
 if __name__ == '__main__':

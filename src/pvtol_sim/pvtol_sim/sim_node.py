@@ -31,13 +31,11 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from pvtol_control import frames
 from pvtol_control.paramspec import ParamError
-from pvtol_control.ros_params import changes, declare, result
+from pvtol_control.rosnode import changes, declare, result, spin
 from pvtol_sim.params import NODE_NAME, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -165,22 +163,8 @@ class SimNode(Node):
 
 
 def main(args=None):
-    """Run the sim node until shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except ParamError as error:
-        print(f'pvtol_sim: refused to start: {error}', file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the node until shutdown; return the exit status."""
+    return spin(SimNode, args)
 
 
 if __name__ == '__main__':

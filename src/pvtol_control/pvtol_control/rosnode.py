@@ -12,13 +12,20 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rclpy plumbing shared by the nodes: declaring ParamSpecs, refusing bad changes.
+"""rclpy plumbing shared by the nodes: declaring ParamSpecs, refusing changes, spinning.
 
 This module imports rclpy and message types; the cores never import it.
 """
 
+import signal
+import sys
+
+from pvtol_control.paramspec import ParamError
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
 
 
 def descriptor(spec):
@@ -49,3 +56,32 @@ def result(ok, reason=''):
 def changes(params):
     """Return the {name: value} of a parameters callback's list, without use_sim_time."""
     return {p.name: p.value for p in params if p.name != 'use_sim_time'}
+
+
+def spin(node_class, args=None):
+    """Run one node until shutdown, the Jazzy way; return the process exit status.
+
+    init, build the node, spin; KeyboardInterrupt and ExternalShutdownException end
+    the spin; the node is destroyed and rclpy shut down in any case.  A second SIGINT
+    during the clean-up (a terminal's Ctrl-C reaches the node and ``ros2 launch``
+    forwards another) is ignored, so clean-up is not cut short.  A refused parameter
+    at start-up (ours, or rclpy's range and type checks) ends the process with
+    status 1 and the reason on stderr.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (ParamError, ParameterException) as error:
+        print(f'{node_class.__name__}: refused to start: {error}', file=sys.stderr)
+        status = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

@@ -1,0 +1,66 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""What the topic-level tests need, and why they skip where it is missing.
+
+Imported by the test_ros_*.py launch tests.  On a machine without ROS 2 Jazzy (or
+without this workspace built and sourced) ``UNAVAILABLE`` says why, and each test file
+turns that into one skipped test.  Where it is there, the tests run in a ROS domain of
+their own with logs in a temporary directory, so they neither disturb nor hear a graph
+the user has running.
+"""
+
+import os
+import tempfile
+import time
+
+
+def _reason():
+    try:
+        import launch_ros  # noqa: F401
+        import launch_testing  # noqa: F401
+        import rclpy  # noqa: F401
+    except ImportError as error:
+        return (f'ROS 2 Jazzy is not sourced ({error.name} missing): the topic-level '
+                'launch tests run where it is (see the README)')
+    from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+    try:
+        for package in ('pvtol_control', 'pvtol_sim', 'pvtol_bridge'):
+            get_package_share_directory(package)
+    except PackageNotFoundError as error:
+        return f'{error}: run colcon build and source install/setup.bash first'
+    return None
+
+
+UNAVAILABLE = _reason()
+
+if UNAVAILABLE is None:
+    os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='pvtol_test_logs_'))
+    os.environ['ROS_DOMAIN_ID'] = os.environ.get('PVTOL_TEST_DOMAIN_ID', '77')
+
+
+def spin_until(node, condition, timeout):
+    """Spin ``node`` until ``condition()`` holds or ``timeout`` wall seconds pass."""
+    import rclpy
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return condition()
+
+
+def stamp_s(msg):
+    """Return a message header's stamp in seconds."""
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

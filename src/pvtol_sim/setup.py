@@ -24,7 +24,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'pvtol_control', 'matplotlib', 'pymavlink'],
+    install_requires=['setuptools', 'pvtol_control', 'pvtol_bridge', 'matplotlib', 'pymavlink'],
     zip_safe=True,
     extras_require={'test': ['pytest']},
     maintainer='PVTOL node suite team',

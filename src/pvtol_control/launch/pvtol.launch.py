@@ -16,18 +16,22 @@
 
     ros2 launch pvtol_control pvtol.launch.py [backend:=sim|mavlink] [namespace:=pvtol]
         [params_file:=...] [use_sim_time:=false] [realtime_factor:=1.0]
+        [mavlink_params_file:=...] [vehicle_url:=]
 
 With use_sim_time:=true the sim publishes /clock (at realtime_factor times real time)
-and the controller follows it.
+and the controller follows it.  backend:=mavlink starts the bridge and, unless
+vehicle_url names a real vehicle, the MAVLink vehicle simulator; nothing flies until
+the operator calls the bridge's ~/arm and ~/enable services.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.substitutions import ExecutableInPackage
 
 BACKENDS = ('sim', 'mavlink')
 
@@ -56,7 +60,22 @@ def _nodes(context):
 
 
 def _mavlink_nodes(context, namespace, params_file):
-    raise RuntimeError('backend:=mavlink is not available in this build')
+    mavlink_params = LaunchConfiguration('mavlink_params_file').perform(context)
+    if not os.path.isfile(mavlink_params):
+        raise RuntimeError(f'mavlink_params_file:={mavlink_params} does not exist')
+    url = LaunchConfiguration('vehicle_url').perform(context)
+    bridge_params = [mavlink_params] + ([{'url': url}] if url else [])
+    actions = [Node(package='pvtol_bridge', executable='bridge', name='pvtol_bridge',
+                    namespace=namespace, output='screen', emulate_tty=True,
+                    parameters=bridge_params)]
+    if not url:
+        # The vehicle simulator is a plain MAVLink endpoint, not a ROS node: it reads
+        # the plant from params_file and the RC mapping and link from mavlink_params.
+        actions.append(ExecuteProcess(
+            cmd=[ExecutableInPackage('mavlink_vehicle', 'pvtol_sim'),
+                 '--params-file', params_file, '--params-file', mavlink_params],
+            name='mavlink_vehicle', output='screen', emulate_tty=True))
+    return actions
 
 
 def generate_launch_description():
@@ -75,5 +94,13 @@ def generate_launch_description():
                                           'follows it'),
         DeclareLaunchArgument('realtime_factor', default_value='1.0',
                               description='sim seconds per wall second (needs use_sim_time)'),
+        DeclareLaunchArgument('mavlink_params_file',
+                              default_value=os.path.join(share, 'config',
+                                                         'mavlink_ardupilot.yaml'),
+                              description='backend:=mavlink: bridge (and vehicle simulator) '
+                                          'parameters; mavlink_px4.yaml for PX4'),
+        DeclareLaunchArgument('vehicle_url', default_value='',
+                              description='backend:=mavlink: pymavlink URL of a real vehicle; '
+                                          'empty starts the MAVLink vehicle simulator'),
         OpaqueFunction(function=_nodes),
     ])

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Batch simulator throughput against the single runner and scipy's solve_ivp, same run.
+"""
+Batch simulator throughput against the single runner and scipy's solve_ivp, same run.
 
 All three fly the same closed loop (paper gains, 20 Hz zero-order hold, observer (66),
 pose 50 Hz / imu 100 Hz) for 60 s runs with (eps, pitch0) drawn from eps in [-0.5, 0.5],

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Control step and embedded runner, each against a naive baseline in the same run.
+"""
+Control step and embedded runner, each against a naive baseline in the same run.
 
 - control step: ``Controller.step`` (observer (66) + laws (4)-(5), (65), plain floats)
   against the same equations written the obvious way with numpy arrays.

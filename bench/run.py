@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``make bench``: every bench/bench_*.py module's ``run()``, then one JSON line.
+"""
+``make bench``: every bench/bench_*.py module's ``run()``, then one JSON line.
 
 Each module's ``run()`` prints its own lines (a measurement next to its baseline and
 their ratio, measured in the same run) and returns a dict of numbers; the last line

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What the topic-level tests need, and why they skip where it is missing.
+"""
+What the topic-level tests need, and why they skip where it is missing.
 
 Imported by the test_ros_*.py launch tests.  On a machine without ROS 2 Jazzy (or
 without this workspace built and sourced) ``UNAVAILABLE`` says why, and each test file

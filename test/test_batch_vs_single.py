@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The batch simulator against the embedded runner, trajectory for trajectory.
+"""
+The batch simulator against the embedded runner, trajectory for trajectory.
 
 Same loop, two implementations: ``pvtol_control.batch.simulate`` (numpy over the batch)
 and ``pvtol_sim.runner.simulate`` (one trajectory, the cores the nodes use).  Each case

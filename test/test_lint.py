@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Lint that runs without ROS: flake8 with ament_flake8's rules, and license headers.
+"""
+Lint that runs without ROS: flake8 with ament_flake8's rules, and license headers.
 
 The three ament linter tests in each package run these checks with ROS 2's own tools
 where ROS is sourced; this test keeps the same rules enforced on a machine without it.
@@ -34,6 +35,17 @@ def python_files():
 
 def test_flake8_with_ament_rules():
     result = subprocess.run([sys.executable, '-m', 'flake8', '--config', str(ROOT / '.flake8'),
+                             *map(str, python_files())],
+                            cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+# ament_pep257's "ament" convention: pydocstyle with exactly these codes ignored.
+AMENT_PEP257_IGNORE = 'D100,D101,D102,D103,D104,D105,D106,D107,D203,D212,D404'
+
+
+def test_pydocstyle_with_ament_pep257_rules():
+    result = subprocess.run([sys.executable, '-m', 'pydocstyle', f'--ignore={AMENT_PEP257_IGNORE}',
                              *map(str, python_files())],
                             cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr

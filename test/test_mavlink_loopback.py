@@ -334,6 +334,7 @@ def test_non_finite_telemetry_never_becomes_a_sample(values):
     from pvtol_bridge.rc_mapping import RcMapping
 
     class Quiet:
+
         def send(self, message):
             pass
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Topic level, sim + controller launched together on sim time (5x real time).
+"""
+Topic level, sim + controller launched together on sim time (5x real time).
 
 cmd_accel at 20 +- 1 Hz; the paper's experiment settles (ground truth within 1 cm and
 5 mm); a new setpoint moves the vehicle there; invalid parameters are refused.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Topic level, the controller alone, fed by this test on sim time it publishes itself.
+"""
+Topic level, the controller alone, fed by this test on sim time it publishes itself.
 
 When pose and imu stop, cmd_accel stops within input_timeout; a non-finite pose never
 becomes a command (and none is sent while it is all there is); good inputs bring the

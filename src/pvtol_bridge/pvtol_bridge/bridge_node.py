@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The bridge node ``pvtol_bridge``: plumbing between ROS topics and ``core.Bridge``.
+"""
+The bridge node ``pvtol_bridge``: plumbing between ROS topics and ``core.Bridge``.
 
 Subscribes ``cmd_accel``; publishes ``pose``, ``imu``, ``~/mavlink_out`` (what it sends:
 the 18 override values, or MANUAL_CONTROL x, y, z, r) and ``/diagnostics``; services

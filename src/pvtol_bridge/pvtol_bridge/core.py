@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The bridge core: cmd_accel in, RC overrides out; telemetry in, pose and imu out.
+"""
+The bridge core: cmd_accel in, RC overrides out; telemetry in, pose and imu out.
 
 Pure logic over a link object (``link.MavlinkLink`` or a test double with ``send`` and
 ``receive``): no rclpy, no clock.  Every decision takes ``now`` [s] from the caller,
@@ -183,7 +184,8 @@ class Bridge:
     # ---------------------------------------------------------------- inputs
 
     def set_command(self, now, accel_z, pitch_accel):
-        """Take a cmd_accel (specific thrust [m/s^2], pitch acceleration [rad/s^2]).
+        """
+        Take a cmd_accel (specific thrust [m/s^2], pitch acceleration [rad/s^2]).
 
         Non-finite values are dropped (and counted); the previous command ages out.
         """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The MAVLink link: a pymavlink connection opened from a URL, and the signing key.
+"""
+The MAVLink link: a pymavlink connection opened from a URL, and the signing key.
 
 This is the one class that touches sockets.  It makes no timing decisions: it sends
 what it is given and returns what has arrived, each message with the address it came
@@ -37,7 +38,8 @@ class LinkError(RuntimeError):
 
 
 def load_signing_key(path='', env='', environ=None):
-    """Return the 32-byte MAVLink 2 signing key from a file or an env variable, or None.
+    """
+    Return the 32-byte MAVLink 2 signing key from a file or an env variable, or None.
 
     The text is either 64 hex digits (the key itself) or a passphrase, hashed with
     SHA-256 as MAVProxy's ``signing setup`` does.  The key never sits in a params file:
@@ -116,7 +118,7 @@ class MavlinkLink:
 
     @property
     def local_port(self):
-        """The local UDP port (useful when bound to port 0), else None."""
+        """Return the local UDP port (useful when bound to port 0), else None."""
         if self._udp:
             return self.conn.port.getsockname()[1]
         return None

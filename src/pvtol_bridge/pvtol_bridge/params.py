@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The bridge's parameters: defaults, ranges and meaning, in one place.
+"""
+The bridge's parameters: defaults, ranges and meaning, in one place.
 
 ``RC_MAPPING_PARAMS`` describe the autopilot's RC setup and the stick mappings of
 ``rc_mapping``; the bridge and the MAVLink vehicle simulator both read them (so the

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The one place where the paper's commands meet the autopilot's sticks and PWM.
+"""
+The one place where the paper's commands meet the autopilot's sticks and PWM.
 
 Used both ways: the bridge encodes (u1, u2) into RC PWM (or PX4 MANUAL_CONTROL), and
 the MAVLink vehicle simulator decodes the PWM back with the same formulas, as the
@@ -137,7 +138,7 @@ class RcMapping:
 
     @property
     def min_throttle_pwm(self):
-        """The PWM of the throttle stick at minimum (what arming needs)."""
+        """Return the PWM of the throttle stick at minimum (what arming needs)."""
         return self.throttle.high if self.throttle.reverse else self.throttle.low
 
 
@@ -189,7 +190,8 @@ def inverse_curve(mapping, output):
 
 
 def encode(mapping, u1, u2, pitch_rate=0.0):
-    """Sticks for the paper's u1 (thrust / weight) and u2 [rad/s^2, ROS sign].
+    """
+    Sticks for the paper's u1 (thrust / weight) and u2 [rad/s^2, ROS sign].
 
     ``pitch_rate`` [rad/s, ROS sign] is the measured rate the ``rate`` mapping needs.
     Non-finite inputs raise ValueError: they must never reach an actuator.
@@ -221,7 +223,8 @@ def _pwm(channel, value, exact):
 
 
 def quantize(channel, pwm, residual):
-    """Round ``pwm`` with error feedback: return (integer PWM, new residual).
+    """
+    Round ``pwm`` with error feedback: return (integer PWM, new residual).
 
     Autopilots read whole microseconds; near hover one microsecond of throttle is about
     1 % of thrust, more than the altitude law's corrections.  Carrying the rounding

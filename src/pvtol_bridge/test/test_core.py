@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The bridge core against a fake link: watchdogs, arming, failsafes, frames, frames of reference.
+"""
+The bridge core against a fake link: watchdogs, arming, failsafes, frames, frames of reference.
 
 Time is an argument, so none of these tests sleeps.
 """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Launch the PVTOL suite: the controller and a backend (the sim, or the MAVLink bridge).
+"""
+Launch the PVTOL suite: the controller and a backend (the sim, or the MAVLink bridge).
 
     ros2 launch pvtol_control pvtol.launch.py [backend:=sim|mavlink] [namespace:=pvtol]
         [params_file:=...] [use_sim_time:=false] [realtime_factor:=1.0]

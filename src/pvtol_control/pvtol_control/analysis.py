@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Robustness map: settle time or failure over eps x initial pitch, against the bound (64).
+"""
+Robustness map: settle time or failure over eps x initial pitch, against the bound (64).
 
 ``python -m pvtol_control.analysis robustness`` flies the closed loop of a params file
 (default: the paper's, config/paper.yaml) on a grid of the coupling eps of (2) and the
@@ -88,7 +89,8 @@ def eps_bound(gains):
 def run_grid(settings, eps_values, pitch0_deg, duration, controllers=CONTROLLERS,
              lqr_q=lqr.DEFAULT_Q, lqr_r=lqr.DEFAULT_R, pitch_limit=None, method='rotation',
              progress=None):
-    """Fly every (eps, pitch0) cell for each controller; return {controller: BatchResult}.
+    """
+    Fly every (eps, pitch0) cell for each controller; return {controller: BatchResult}.
 
     The grid is pitch0 along rows and eps along columns, flattened row by row.
     ``progress(fraction, label)`` is called as the runs advance.
@@ -115,7 +117,8 @@ def outcome(result):
 
 
 def write_csv(path, results):
-    """Write one row per controller and cell; empty fields where a time does not apply.
+    """
+    Write one row per controller and cell; empty fields where a time does not apply.
 
     The final state is the one at the end of the run, or where a diverged run froze.
     """
@@ -138,7 +141,8 @@ def write_csv(path, results):
 
 
 def settled_eps_interval(result, eps_values, pitch0_deg, max_abs_pitch0):
-    """Return (lo, hi): the grid eps around 0 where every |pitch0| <= max_abs_pitch0 settles.
+    """
+    Return (lo, hi): the grid eps around 0 where every |pitch0| <= max_abs_pitch0 settles.
 
     Contiguous from the eps column nearest 0; None if that column itself fails.
     """

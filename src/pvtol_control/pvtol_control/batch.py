@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Batch closed-loop simulation: many trajectories of model (2) at once, numpy over the batch.
+"""
+Batch closed-loop simulation: many trajectories of model (2) at once, numpy over the batch.
 
 The same loop as the embedded runner (``pvtol_sim.runner.simulate``), one trajectory per
 column: the controller ticks every T = 1/rate_hz and holds (u1, u2) in between
@@ -224,7 +225,8 @@ class _DirectKernel:
 
 
 class _RotationKernel:
-    """The same RK4 step with the stage angles as complex rotations (see the module doc).
+    """
+    The same RK4 step with the stage angles as complex rotations (see the module doc).
 
     Per physics step: 16 in-place complex array operations and no sine or cosine.  The
     rotation z = exp(i theta) is carried from hold to hold and recomputed from theta every
@@ -358,7 +360,8 @@ def lqr_u2(ex, vx, th, w, k, a):
 
 def simulate(settings, epsilon, pitch0, duration, controller='nested', lqr_gain=None,
              pitch_limit=None, method='rotation', record=False, progress=None):
-    """Fly N closed-loop trajectories of (2), (4)-(5), (65) or LQR, (66) at once.
+    """
+    Fly N closed-loop trajectories of (2), (4)-(5), (65) or LQR, (66) at once.
 
     ``epsilon`` and ``pitch0`` [rad] are broadcast to N trajectories; every other initial
     condition and rate comes from ``settings`` (a ``BatchSettings``).  ``controller`` is

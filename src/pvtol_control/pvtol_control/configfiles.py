@@ -22,7 +22,8 @@ PAPER_CONFIG = 'paper.yaml'
 
 
 def config_dir():
-    """Return the directory holding the project's params files.
+    """
+    Return the directory holding the project's params files.
 
     After ``colcon build`` that is ``share/pvtol_control/config``; in a source checkout
     (or an editable install) it is the repository's ``config/``.

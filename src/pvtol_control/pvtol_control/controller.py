@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""One controller tick: observer (66), altitude law (4)-(5), nested saturations (65).
+"""
+One controller tick: observer (66), altitude law (4)-(5), nested saturations (65).
 
 ``Controller.step`` takes the measured x, z [m], pitch [rad], pitch rate [rad/s] in
 ROS units and the time [s], and returns the commands in both the paper's variables

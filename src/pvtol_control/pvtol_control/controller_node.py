@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The controller node: pose and imu in, cmd_accel out at 20 Hz on the node clock.
+"""
+The controller node: pose and imu in, cmd_accel out at 20 Hz on the node clock.
 
 Plumbing only: parameters, message conversion, timers, publishing.  What may be sent
 and why not is decided by ``supervisor.ControllerSupervisor``.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The one place where the paper's normalized variables meet the ROS frames.
+"""
+The one place where the paper's normalized variables meet the ROS frames.
 
 The paper's model (2) is written in normalized variables: positions divided by g,
 thrust divided by the weight, and an x axis that points the other way from the one a
@@ -86,7 +87,8 @@ def paper_state_to_ros(x_p, vx_p, y_p, vy_p, theta, theta_rate):
 
 
 def ros_accelerations(pitch, accel_z, pitch_accel, epsilon):
-    """World-frame accelerations (x'', z'') [m/s^2] of a vehicle in ROS units.
+    """
+    World-frame accelerations (x'', z'') [m/s^2] of a vehicle in ROS units.
 
     Written from the rotation of the body thrust axis, not from model (2), so that a
     test can hold the mapping above against the paper's model.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Gain checker: the paper's constraints (56), (31), the bound (64) and the observer's P.
+"""
+Gain checker: the paper's constraints (56), (31), the bound (64) and the observer's P.
 
 Run as ``python -m pvtol_control.gains PARAMS_FILE [--strict]``: prints one row per
 constraint with its margin (how far it holds: negative means it fails); with
@@ -97,7 +98,8 @@ def printed_p_block(k1, k2, lower_sign=-1.0):
 
 
 def solve_lyapunov_block(k1, k2):
-    """Solve P A + A^T P = -I for A = [[-k1, 1], [-k2, 0]] of (66), P = [[p, q], [r, s]].
+    """
+    Solve P A + A^T P = -I for A = [[-k1, 1], [-k2, 0]] of (66), P = [[p, q], [r, s]].
 
     The four scalar equations are solved as a linear system (Cramer's rule on the
     Kronecker form), not from the paper's formula, so that the formula can be checked.
@@ -160,12 +162,13 @@ class Report:
 
     @property
     def failed(self):
-        """The constraints that fail."""
+        """Return the constraints that fail."""
         return tuple(c for c in self.checks if not c.ok)
 
 
 def check_gains(p, delta=1e-3, epsilon=0.0):
-    """Check gain dict ``p`` (a1 a2 a b c d k11 k12 k21 k22) against the paper.
+    """
+    Check gain dict ``p`` (a1 a2 a b c d k11 k12 k21 k22) against the paper.
 
     ``delta`` is the small delta of (56); ``epsilon`` the |eps| assumed for M and (64).
     """

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The paper's control law: saturation (17), altitude law (4)-(5), nested saturations (65).
+"""
+The paper's control law: saturation (17), altitude law (4)-(5), nested saturations (65).
 
 Everything here works in the paper's normalized variables (see ``frames``); nothing
 reads a clock or touches ROS.  The functions are written for speed with plain floats:
@@ -32,7 +33,8 @@ def sat(eta, s):
 
 
 def altitude_law(y, vy, theta, y_d, a1, a2, cos_min, u1_min, u1_max):
-    """Thrust u1 of the linearizing altitude law (4)-(5).
+    """
+    Thrust u1 of the linearizing altitude law (4)-(5).
 
     r = -a1 y' - a2 (y - y_d)  (5) and u1 = (r + 1) / cos(theta)  (4).
 
@@ -57,7 +59,8 @@ def altitude_law(y, vy, theta, y_d, a1, a2, cos_min, u1_min, u1_max):
 
 
 def nested_saturations(x, vx, theta, theta_rate, a, b, c, d):
-    """Pitch input u2 of the nested saturations (65).
+    """
+    Pitch input u2 of the nested saturations (65).
 
     u2 = -sigma_a(theta' + sigma_b(theta + theta' + sigma_c(2 theta + theta' - x'
          + sigma_d(3 theta + theta' - 3 x' - x))))

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A linear baseline for the nested saturations (65): discrete LQR on the linearized model.
+"""
+A linear baseline for the nested saturations (65): discrete LQR on the linearized model.
 
 Model (2) with the altitude law (4)-(5) in place (u1 cos(theta) = r + 1, r -> 0 near
 hover) and eps = 0, linearized about hover, leaves the lateral chain
@@ -48,7 +49,8 @@ DEFAULT_R = 1.0
 
 
 def lateral_model(epsilon=0.0):
-    """Return (A, B) of the lateral chain of (2) linearized about hover (u1 = 1).
+    """
+    Return (A, B) of the lateral chain of (2) linearized about hover (u1 = 1).
 
     State (x, x', theta, theta'); with eps != 0 the coupling eps u2 of (2) enters x''.
     """
@@ -71,7 +73,8 @@ def discretize(a, b, dt):
 
 
 def solve_dare(a, b, q, r, tol=1e-14, max_iter=100):
-    """Solve the discrete algebraic Riccati equation by structured doubling; return P.
+    """
+    Solve the discrete algebraic Riccati equation by structured doubling; return P.
 
     Iterates A_k+1 = A_k W^-1 A_k, G_k+1 = G_k + A_k W^-1 G_k A_k',
     H_k+1 = H_k + A_k' H_k W^-1 A_k with W = I + G_k H_k, from A_0 = A,
@@ -121,7 +124,8 @@ def dlqr(a, b, q, r):
 
 
 def lateral_gain(rate_hz, q=DEFAULT_Q, r=DEFAULT_R):
-    """Return K (4,) for u2 = -sat_a(K (x - x_d, x', theta, theta')) at the controller rate.
+    """
+    Return K (4,) for u2 = -sat_a(K (x - x_d, x', theta, theta')) at the controller rate.
 
     ``q`` is the diagonal of Q, ``r`` the scalar R; the model is the eps = 0 chain,
     discretized with the controller's hold T = 1 / rate_hz.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The reduced-order velocity observer (66), discretized exactly between ticks.
+"""
+The reduced-order velocity observer (66), discretized exactly between ticks.
 
 Each axis of (66) is the same 2-state linear system
 
@@ -63,7 +64,8 @@ def expm(m):
 
 
 def axis_transition(k1, k2, dt):
-    """(Phi, G0, G1) of one observer axis of (66) over an interval dt.
+    """
+    (Phi, G0, G1) of one observer axis of (66) over an interval dt.
 
     Flat tuples of 2x2 matrices (row-major); the columns of G0 and G1 act on the
     measured position and on the acceleration.  G1 is already divided by dt, so it
@@ -81,7 +83,8 @@ def axis_transition(k1, k2, dt):
 
 
 class Observer:
-    """The observer (66) for both axes, in the paper's normalized variables.
+    """
+    The observer (66) for both axes, in the paper's normalized variables.
 
     State: (xh1, xh2, xh3, xh4) = estimates of (x, x', y, y').  Time is always given by
     the caller; ``propagate`` advances the estimate over a hold of length dt.
@@ -112,7 +115,8 @@ class Observer:
         return self._tx, self._ty
 
     def propagate(self, dt, x0, y0, theta0, x1, y1, theta1, u1):
-        """Advance (66) over dt: positions and pitch from (x0, y0, theta0) to (x1, y1, theta1).
+        """
+        Advance (66) over dt: positions and pitch from (x0, y0, theta0) to (x1, y1, theta1).
 
         Both ends are measurements (paper variables); ``u1`` is the thrust applied over
         the interval.

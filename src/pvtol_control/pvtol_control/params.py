@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The controller's parameters: defaults, ranges and meaning, in one place.
+"""
+The controller's parameters: defaults, ranges and meaning, in one place.
 
 Defaults are the paper's table (Section 4): a1 0.4, a2 0.04, a 0.25, b 0.12, c 0.6,
 d 0.03, T = 1/20 s, k11 4, k12 2, k21 4, k22 2, and its scenario's hover target

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Parameter descriptions shared by the ROS nodes and the embedded runner.
+"""
+Parameter descriptions shared by the ROS nodes and the embedded runner.
 
 A node declares each parameter from its ``ParamSpec`` (default, range, description,
 read-only flag) and validates every change with ``check_value``; the embedded runner
@@ -45,7 +46,7 @@ class ParamSpec:
 
     @property
     def kind(self):
-        """The parameter's type name: 'bool', 'int', 'float' or 'str'."""
+        """Return the parameter's type name: 'bool', 'int', 'float' or 'str'."""
         return type(self.default).__name__
 
 
@@ -95,7 +96,8 @@ def validate(specs, values):
 
 
 def build(cls, specs, values):
-    """Build an instance of dataclass ``cls`` from validated ``values`` over ``specs``' defaults.
+    """
+    Build an instance of dataclass ``cls`` from validated ``values`` over ``specs``' defaults.
 
     Only the fields ``cls`` has are taken, so a node's extra parameters may be present.
     """
@@ -104,7 +106,8 @@ def build(cls, specs, values):
 
 
 def node_section(document, node_name):
-    """Return the ``ros__parameters`` of ``node_name`` in a parsed ROS 2 params file.
+    """
+    Return the ``ros__parameters`` of ``node_name`` in a parsed ROS 2 params file.
 
     Keys that apply to the node, in increasing precedence: ``/**``, then the node's own
     name written as ``node``, ``/node``, ``/**/node`` or ``/<namespace>/node``.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rclpy plumbing shared by the nodes: declaring ParamSpecs, refusing changes, spinning.
+"""
+rclpy plumbing shared by the nodes: declaring ParamSpecs, refusing changes, spinning.
 
 This module imports rclpy and message types; the cores never import it.
 """
@@ -59,7 +60,8 @@ def changes(params):
 
 
 def spin(node_class, args=None):
-    """Run one node until shutdown, the Jazzy way; return the process exit status.
+    """
+    Run one node until shutdown, the Jazzy way; return the process exit status.
 
     init, build the node, spin; KeyboardInterrupt and ExternalShutdownException end
     the spin; the node is destroyed and rclpy shut down in any case.  A second SIGINT

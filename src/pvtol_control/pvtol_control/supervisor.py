@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The controller node's behaviour without ROS: inputs, staleness, gains, diagnostics.
+"""
+The controller node's behaviour without ROS: inputs, staleness, gains, diagnostics.
 
 ``ControllerSupervisor`` owns a ``Controller`` and decides, on each tick, whether a
 command may be sent: only from fresh, finite pose and imu samples.  It validates

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The batch simulator on its own: convergence inside (64), divergence, refusals.
+"""
+The batch simulator on its own: convergence inside (64), divergence, refusals.
 
 Its agreement with the embedded runner is test/test_batch_vs_single.py.
 """

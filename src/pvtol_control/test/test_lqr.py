@@ -63,7 +63,8 @@ def test_gain_places_the_closed_loop_poles_near_the_nested_saturations(plant):
 
 
 def sampled_loop(k, eps=0.0, k1=4.0, k2=2.0):
-    """Return the linearized 20 Hz loop: plant (ZOH), observer (66) as the controller runs it.
+    """
+    Return the linearized 20 Hz loop: plant (ZOH), observer (66) as the controller runs it.
 
     State (x, x', theta, theta', xh1, xh2) at a tick, after the observer's update; the
     observer is driven by x and w = -theta (u1 = 1) with the first-order hold of

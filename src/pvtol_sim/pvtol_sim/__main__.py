@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Command line of the embedded runner: ``python -m pvtol_sim``.
+"""
+Command line of the embedded runner: ``python -m pvtol_sim``.
 
 Runs the closed loop of a params file (default: the paper's experiment), writes the
 CSV and the figure, and prints one JSON line with the final state and settling times.

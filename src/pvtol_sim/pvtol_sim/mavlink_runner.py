@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The embedded runner's MAVLink backend: controller -> bridge core -> UDP -> vehicle.
+"""
+The embedded runner's MAVLink backend: controller -> bridge core -> UDP -> vehicle.
 
 The same closed loop as ``runner.simulate``, but the commands go through the bridge
 core (``pvtol_bridge.core``), RC PWM over real MAVLink on loopback UDP, the simulated
@@ -69,7 +70,8 @@ class _Clock:
 
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=()):
-    """Fly ``scenario`` through MAVLink for ``duration`` s; return rows like ``simulate``.
+    """
+    Fly ``scenario`` through MAVLink for ``duration`` s; return rows like ``simulate``.
 
     ``bridge_values``/``vehicle_values`` override parameters (e.g. the URLs, so a relay
     can sit between the two).  Returns (rows, bridge, vehicle); vehicle is None with
@@ -196,7 +198,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
 
 
 def run_from_args(scenario, duration, path, url=None, arm=False):
-    """Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
+    """
+    Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
     The bridge and vehicle sections of the params file apply (pvtol_bridge,
     pvtol_mavlink_vehicle); errors become ParamError so the command line reports them.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""A MAVLink vehicle simulator: the plant model behind a UDP endpoint, like a small ArduCopter.
+"""
+A MAVLink vehicle simulator: the plant model behind a UDP endpoint, like a small ArduCopter.
 
 What it models (ArduCopter 4.x behaviour, from facts.md):
 
@@ -340,7 +341,8 @@ class Vehicle:
 
 
 def vehicle_params(paths=(), overrides=None):
-    """Return validated (vehicle values, SimConfig) from params files and explicit overrides.
+    """
+    Return validated (vehicle values, SimConfig) from params files and explicit overrides.
 
     The RC mapping is read from the ``pvtol_bridge`` section (so the simulated
     autopilot matches the bridge), then the ``pvtol_mavlink_vehicle`` section, then

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The PVTOL model: (2) in the paper's normalized variables, (1) in physical ones.
+"""
+The PVTOL model: (2) in the paper's normalized variables, (1) in physical ones.
 
 Model (2):   x'' = -sin(theta) u1 + eps cos(theta) u2
              y'' =  cos(theta) u1 + eps sin(theta) u2 - 1
@@ -59,7 +60,7 @@ class PhysicalParams:
 
     @property
     def epsilon(self):
-        """The normalized coupling eps = eps0 J / (m g) of (2)."""
+        """Return the normalized coupling eps = eps0 J / (m g) of (2)."""
         return self.eps0 * self.inertia / (self.mass * self.g)
 
     def normalize_inputs(self, u1_bar, u2_bar):
@@ -85,7 +86,8 @@ def physical_rhs(state_bar, u1_bar, u2_bar, params):
 
 
 def rk4_step(state, u1, u2, eps, h, dx=0.0, dy=0.0):
-    """One RK4 step of model (2) with the inputs and disturbance held over the step.
+    """
+    One RK4 step of model (2) with the inputs and disturbance held over the step.
 
     Written out by hand: theta'' = u2 is constant over the step, so the stage angles
     are known in closed form, and each stage costs one sine and one cosine.
@@ -144,7 +146,8 @@ def rk4_generic(rhs, state, h, *args):
 
 
 def ground_contact(state):
-    """Inelastic contact with the ground y = 0: no sinking, no sliding while down.
+    """
+    Inelastic contact with the ground y = 0: no sinking, no sliding while down.
 
     Applied after each step: a vehicle at or below the ground that is moving down is
     put on the ground with zero linear velocity.  Attitude is left to the dynamics.

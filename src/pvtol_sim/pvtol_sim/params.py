@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The simulator's parameters: defaults, ranges and meaning, in one place.
+"""
+The simulator's parameters: defaults, ranges and meaning, in one place.
 
 Shared by the sim node and the embedded runner.  Defaults are the paper's scenario:
 the vehicle starts at rest at the origin with pitch -6 degrees and no coupling.

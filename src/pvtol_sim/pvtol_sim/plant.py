@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The simulated vehicle: model (2) stepped in time, with disturbance, ground and sensors.
+"""
+The simulated vehicle: model (2) stepped in time, with disturbance, ground and sensors.
 
 Pure: the caller owns the clock and passes time in.  Used by the embedded runner, the
 sim node and the MAVLink vehicle simulator alike.
@@ -72,7 +73,8 @@ class SimConfig:
 
 
 class Plant:
-    """Model (2) with held commands, integrated by RK4 in fixed steps.
+    """
+    Model (2) with held commands, integrated by RK4 in fixed steps.
 
     Commands are (u1, u2) of (2).  A command older than ``command_timeout`` counts as
     lost: like a vehicle whose autopilot stops the motors when its input is gone,
@@ -120,7 +122,8 @@ class Plant:
 
 
 class Sensors:
-    """Pose and gyro measurements with seeded Gaussian noise and a fixed delay.
+    """
+    Pose and gyro measurements with seeded Gaussian noise and a fixed delay.
 
     ``measure_*`` take a sample of the true state at time t and queue it; ``ready``
     returns the samples whose delay has passed by time ``now``, oldest first.

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The embedded runner: controller and plant in one process, timed as the ROS graph is.
+"""
+The embedded runner: controller and plant in one process, timed as the ROS graph is.
 
 The controller ticks at its rate (20 Hz) and holds its output between ticks
 (zero-order hold); the plant steps by RK4 at the physics rate; the sensors sample at

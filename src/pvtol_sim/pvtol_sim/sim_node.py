@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The sim node: model (2) on a steady timer, cmd_accel in, pose and imu out.
+"""
+The sim node: model (2) on a steady timer, cmd_accel in, pose and imu out.
 
 Plumbing only: parameters, message conversion, timers, publishing.  The physics lives
 in ``plant``/``stepper``.  With ``publish_clock`` it publishes /clock and stamps every

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The sim node's behaviour without ROS: physics steps per timer tick, sensor samples.
+"""
+The sim node's behaviour without ROS: physics steps per timer tick, sensor samples.
 
 ``SimStepper.tick`` advances the plant by a whole number of physics steps (as many as
 one timer period holds at the real-time factor) and returns the sensor samples that
@@ -64,7 +65,8 @@ class SimStepper:
         self.step_index = 0
 
     def reconfigure(self, changes):
-        """Apply run-time parameter changes (coupling, noise, disturbance, timeout...).
+        """
+        Apply run-time parameter changes (coupling, noise, disturbance, timeout...).
 
         Returns (ok, reason); nothing changes unless every value is accepted.
         """
@@ -88,7 +90,7 @@ class SimStepper:
 
     @property
     def t(self):
-        """Simulated time [s]."""
+        """Return the simulated time [s]."""
         return self.step_index * self.h
 
     def command(self, u1, u2):

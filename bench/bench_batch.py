@@ -41,6 +41,7 @@ import numpy as np
 from pvtol_control import batch, frames
 from pvtol_control.configfiles import find_config
 from pvtol_control.controller import Controller
+from pvtol_control.paramspec import whole_ratio
 from pvtol_sim import model, runner
 
 N_BATCH = 2000
@@ -75,8 +76,8 @@ def solve_ivp_run(scenario, duration):
     ccfg, scfg = scenario.controller, scenario.sim
     rate = scfg.physics_rate_hz
     h = 1.0 / rate
-    n_ctrl = runner.whole_ratio(rate, ccfg.rate_hz, 'rate_hz')
-    n_pose = runner.whole_ratio(rate, scfg.pose_rate_hz, 'pose_rate_hz')
+    n_ctrl = whole_ratio(rate, ccfg.rate_hz, 'rate_hz')
+    n_pose = whole_ratio(rate, scfg.pose_rate_hz, 'pose_rate_hz')
     eps = scfg.epsilon
     contact = scfg.ground_contact
     controller = Controller(ccfg, scenario.setpoint)

@@ -90,10 +90,6 @@ def nested_runs(paper):
     return single_runs(paper[0], NESTED_CASES)
 
 
-def test_settle_bands_are_the_runners():
-    assert batch.SETTLE_BANDS == runner.SETTLE_BANDS
-
-
 @pytest.mark.parametrize('method, tolerance', [('direct', 1e-12), ('rotation', 1e-9)])
 def test_nested_saturations_match_the_single_runner(paper, nested_runs, method, tolerance):
     scenario, settings = paper

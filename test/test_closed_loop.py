@@ -21,8 +21,9 @@ import math
 from pathlib import Path
 
 from pvtol_control.paramspec import ParamError
+from pvtol_control.settling import settle_time
 from pvtol_sim.__main__ import main
-from pvtol_sim.runner import COLUMNS, Scenario, settle_time, simulate, summarize
+from pvtol_sim.runner import COLUMNS, Scenario, simulate, summarize
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'

@@ -48,7 +48,7 @@ Outcome of a trajectory (``BatchResult``), from the true state at the ticks:
   A diverged trajectory is frozen at that tick (taken out of the batch).
 - settle time: the first tick after which |x - x_d| <= 1 cm, |z - z_d| <= 5 mm and
   |pitch| <= 0.5 deg hold at every tick to the end (the bands of
-  ``pvtol_sim.runner.SETTLE_BANDS``; 0 if they always hold).
+  ``pvtol_control.settling.SETTLE_BANDS``; 0 if they always hold).
 - failed: diverged, or not settled by the end (still outside a band at the last tick).
 """
 
@@ -59,22 +59,20 @@ import numpy as np
 
 from pvtol_control import frames
 from pvtol_control.observer import axis_transition
-from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME
-from pvtol_control.paramspec import load_params_file, ParamError, validate
+from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME, SIM_NODE_NAME as SIM_NODE
+from pvtol_control.params import SIM_PARAMS
+from pvtol_control.paramspec import defaults, load_params_file, ParamError, validate
+from pvtol_control.paramspec import whole_ratio
+from pvtol_control.settling import SETTLE_BANDS
 
 _G = frames.GRAVITY
-SIM_NODE = 'pvtol_sim'
 
-#: Settle bands, the same as pvtol_sim.runner.SETTLE_BANDS (a test holds them equal).
-SETTLE_BANDS = {'x': 0.01, 'z': 0.005, 'pitch': math.radians(0.5)}
-
-#: The pvtol_sim parameters the batch uses, with the simulator's defaults.
-SIM_DEFAULTS = {
-    'epsilon': 0.0, 'x0': 0.0, 'z0': 0.0, 'vx0': 0.0, 'vz0': 0.0,
-    'pitch0': math.radians(-6.0), 'pitch_rate0': 0.0,
-    'physics_rate_hz': 100.0, 'pose_rate_hz': 50.0, 'imu_rate_hz': 100.0,
-    'ground_contact': True, 'disturbance_ax': 0.0, 'disturbance_az': 0.0,
-}
+#: The pvtol_sim parameters the batch uses; their defaults come from SIM_PARAMS.
+SIM_USED = ('epsilon', 'x0', 'z0', 'vx0', 'vz0', 'pitch0', 'pitch_rate0', 'physics_rate_hz',
+            'pose_rate_hz', 'imu_rate_hz', 'ground_contact', 'disturbance_ax',
+            'disturbance_az')
+SIM_DEFAULTS = {name: value for name, value in defaults(SIM_PARAMS).items()
+                if name in SIM_USED}
 
 #: pvtol_sim parameters the batch does not model: they must be zero (or absent).
 _UNMODELLED = ('pose_noise_m', 'pitch_noise_rad', 'gyro_noise_rad_s', 'sensor_delay_s',
@@ -110,37 +108,16 @@ class BatchSettings:
 
 
 def sim_settings(raw, where='pvtol_sim'):
-    """Return the sim settings the batch uses from a raw pvtol_sim section, checked."""
+    """Return the sim settings the batch uses from a pvtol_sim section, checked as the sim does."""
+    try:
+        values = validate(SIM_PARAMS, raw)
+    except ParamError as error:
+        raise ParamError(f'{where} [{SIM_NODE}]: {error}') from None
     for name in _UNMODELLED:
-        value = raw.get(name, 0.0)
-        if value != 0.0:
-            raise ParamError(f'{where} [{SIM_NODE}]: {name} = {value!r}: the batch simulator '
-                             'has no sensor noise, delay or gust; use pvtol_sim for that')
-    sim = dict(SIM_DEFAULTS)
-    for name, default in SIM_DEFAULTS.items():
-        if name not in raw:
-            continue
-        value = raw[name]
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise ParamError(f'{where} [{SIM_NODE}]: {name}: expected true or false')
-        elif (isinstance(value, bool) or not isinstance(value, (int, float))
-              or not math.isfinite(value)):
-            raise ParamError(f'{where} [{SIM_NODE}]: {name}: expected a finite number')
-        sim[name] = value
-    for name in ('physics_rate_hz', 'pose_rate_hz', 'imu_rate_hz'):
-        if not sim[name] > 0.0:
-            raise ParamError(f'{where} [{SIM_NODE}]: {name} must be > 0')
-    return sim
-
-
-def whole_ratio(fast, slow, what):
-    """Return ``fast / slow`` as an integer, or raise ParamError (as the runner does)."""
-    n = round(fast / slow)
-    if n < 1 or abs(n * slow - fast) > 1e-9 * fast:
-        raise ParamError(f'physics_rate_hz ({fast:g}) must be a whole multiple of {what} '
-                         f'({slow:g})')
-    return n
+        if values[name] != 0.0:
+            raise ParamError(f'{where} [{SIM_NODE}]: {name} = {values[name]!r}: the batch '
+                             'simulator has no sensor noise, delay or gust; use pvtol_sim')
+    return {name: values[name] for name in SIM_USED}
 
 
 @dataclass

@@ -105,6 +105,20 @@ def build(cls, specs, values):
     return cls(**{k: merged[k] for k in cls.__dataclass_fields__})
 
 
+def whole_ratio(fast, slow, what):
+    """
+    Return ``fast / slow`` as an integer, or raise ParamError saying what must divide what.
+
+    The physics step must fit a whole number of times into the controller's and each
+    sensor's period, or the sampled loop would not be the one the ROS graph runs.
+    """
+    n = round(fast / slow)
+    if n < 1 or abs(n * slow - fast) > 1e-9 * fast:
+        raise ParamError(f'physics_rate_hz ({fast:g}) must be a whole multiple of {what} '
+                         f'({slow:g})')
+    return n
+
+
 def node_section(document, node_name):
     """
     Return the ``ros__parameters`` of ``node_name`` in a parsed ROS 2 params file.

@@ -93,7 +93,7 @@ def test_not_settled_by_the_end_is_a_failure_not_a_divergence(paper):
 def test_refusals(paper):
     with pytest.raises(ParamError, match='pose_noise_m'):
         batch.sim_settings({'pose_noise_m': 0.01})
-    with pytest.raises(ParamError, match='expected a finite number'):
+    with pytest.raises(ParamError, match='x0: expected a number'):
         batch.sim_settings({'x0': 'far'})
     with pytest.raises(ParamError, match='whole multiple'):
         batch.simulate(batch.BatchSettings(paper.gains, dict(paper.sim, pose_rate_hz=30.0)),

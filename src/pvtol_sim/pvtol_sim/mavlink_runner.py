@@ -30,9 +30,9 @@ import time
 from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.link import load_signing_key, MavlinkLink
 from pvtol_control.controller import Controller
-from pvtol_control.paramspec import ParamError
+from pvtol_control.paramspec import ParamError, whole_ratio
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
-from pvtol_sim.runner import COLUMNS, whole_ratio
+from pvtol_sim.runner import COLUMNS
 
 
 class HandshakeError(RuntimeError):

@@ -27,15 +27,13 @@ import math
 
 from pvtol_control.controller import Controller, ControllerConfig
 from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME as CONTROLLER_NODE
-from pvtol_control.paramspec import load_params_file, ParamError
+from pvtol_control.paramspec import load_params_file, whole_ratio
+from pvtol_control.settling import SETTLE_BANDS, settle_time
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import Plant, Sensors, SimConfig
 
 #: CSV columns, in order: SI units, ROS frames; u1 is thrust/weight as in the paper.
 COLUMNS = ('t', 'x', 'z', 'pitch', 'pitch_rate', 'u1', 'u2', 'vx_est', 'vz_est', 'vx', 'vz')
-
-#: Bands for the settling times: |x - x_d| <= 1 cm, |z - z_d| <= 5 mm, |pitch| <= 0.5 deg.
-SETTLE_BANDS = {'x': 0.01, 'z': 0.005, 'pitch': math.radians(0.5)}
 
 
 @dataclass(frozen=True)
@@ -58,15 +56,6 @@ class Scenario:
 
 def _only(values, cls):
     return {k: v for k, v in values.items() if k in cls.__dataclass_fields__}
-
-
-def whole_ratio(fast, slow, what):
-    """``fast / slow`` as an integer, or a ParamError saying what must divide what."""
-    n = round(fast / slow)
-    if n < 1 or abs(n * slow - fast) > 1e-9 * fast:
-        raise ParamError(f'physics_rate_hz ({fast:g}) must be a whole multiple of {what} '
-                         f'({slow:g})')
-    return n
 
 
 def simulate(scenario, duration):
@@ -112,20 +101,6 @@ def simulate(scenario, duration):
         if i < steps:
             plant.advance(h)
     return rows
-
-
-def settle_time(times, errors, band):
-    """First time after which |error| stays within ``band``; None if it never does."""
-    last_out = None
-    for t, e in zip(times, errors):
-        if not abs(e) <= band:
-            last_out = t
-    if last_out is None:
-        return times[0]
-    if last_out == times[-1]:
-        return None
-    idx = times.index(last_out)
-    return times[idx + 1]
 
 
 def summarize(rows, setpoint):

@@ -24,10 +24,9 @@ import dataclasses
 from dataclasses import dataclass
 import math
 
-from pvtol_control.paramspec import check_value, ParamError
+from pvtol_control.paramspec import check_value, ParamError, whole_ratio
 from pvtol_sim.params import SIM_PARAMS
 from pvtol_sim.plant import Plant, Sensors
-from pvtol_sim.runner import whole_ratio
 
 #: Parameters that only mean something at start-up (the initial state, the seed).
 START_UP_ONLY = ('x0', 'z0', 'vx0', 'vz0', 'pitch0', 'pitch_rate0', 'seed', 'publish_clock')

@@ -1,0 +1,149 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Topic level, backend:=mavlink: controller -> bridge node -> UDP -> vehicle simulator.
+
+Real time (the vehicle simulator keeps wall time).  Nothing flies before ~/arm and
+~/enable; then the vehicle climbs from the ground to the setpoint; disabling runs the
+failsafe (LAND by default) and the vehicle reports LAND.
+"""
+
+import os
+from pathlib import Path
+import socket
+import sys
+import tempfile
+import unittest
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ros_env import spin_until, UNAVAILABLE  # noqa: E402
+
+if UNAVAILABLE:
+    def test_topic_level_mavlink_backend():
+        pytest.skip(UNAVAILABLE)
+else:
+    from ament_index_python.packages import get_package_share_directory
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import AccelStamped, PoseStamped
+    from launch import LaunchDescription
+    from launch.actions import IncludeLaunchDescription
+    from launch.launch_description_sources import PythonLaunchDescriptionSource
+    import launch_testing.actions
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_srvs.srv import SetBool
+    import yaml
+
+    NS = 'pvtol'
+    SHARE = get_package_share_directory('pvtol_control')
+
+    def free_udp_port():
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(('127.0.0.1', 0))
+            return sock.getsockname()[1]
+
+    def test_files():
+        """Paper's gains and target, the vehicle level on the ground; a private UDP port."""
+        folder = tempfile.mkdtemp(prefix='pvtol_mavlink_test_')
+        with open(os.path.join(SHARE, 'config', 'paper.yaml')) as stream:
+            doc = yaml.safe_load(stream)
+        doc['/**/pvtol_sim']['ros__parameters']['pitch0'] = 0.0
+        scenario = os.path.join(folder, 'level.yaml')
+        with open(scenario, 'w') as stream:
+            yaml.safe_dump(doc, stream)
+        with open(os.path.join(SHARE, 'config', 'mavlink_ardupilot.yaml')) as stream:
+            doc = yaml.safe_load(stream)
+        port = free_udp_port()      # never the default 14550 a real GCS may be using
+        doc['/**/pvtol_bridge']['ros__parameters']['url'] = f'udpin:127.0.0.1:{port}'
+        doc['/**/pvtol_mavlink_vehicle']['ros__parameters']['url'] = f'udpout:127.0.0.1:{port}'
+        mavlink = os.path.join(folder, 'mavlink.yaml')
+        with open(mavlink, 'w') as stream:
+            yaml.safe_dump(doc, stream)
+        return scenario, mavlink
+
+    @pytest.mark.launch_test
+    def generate_test_description():
+        scenario, mavlink = test_files()
+        return LaunchDescription([
+            IncludeLaunchDescription(
+                PythonLaunchDescriptionSource(os.path.join(SHARE, 'launch', 'pvtol.launch.py')),
+                launch_arguments={'namespace': NS, 'backend': 'mavlink',
+                                  'params_file': scenario,
+                                  'mavlink_params_file': mavlink}.items()),
+            launch_testing.actions.ReadyToTest(),
+        ])
+
+    class TestMavlinkBackend(unittest.TestCase):
+        """Tests run in name order while the launched processes live."""
+
+        @classmethod
+        def setUpClass(cls):
+            rclpy.init()
+            cls.node = rclpy.create_node('pvtol_mavlink_probe')
+            reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+            cls.poses, cls.cmds, cls.bridge = [], [], []
+            cls.node.create_subscription(PoseStamped, f'/{NS}/pose', cls.poses.append, reliable)
+            cls.node.create_subscription(AccelStamped, f'/{NS}/cmd_accel', cls.cmds.append,
+                                         reliable)
+
+            def on_diag(msg):
+                for s in msg.status:
+                    if s.name.endswith('pvtol_bridge: MAVLink'):
+                        cls.bridge.append({kv.key: kv.value for kv in s.values})
+            cls.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, reliable)
+
+        @classmethod
+        def tearDownClass(cls):
+            cls.node.destroy_node()
+            rclpy.try_shutdown()
+
+        def call(self, service, value):
+            client = self.node.create_client(SetBool, f'/{NS}/pvtol_bridge/{service}')
+            self.assertTrue(client.wait_for_service(timeout_sec=20.0), service)
+            future = client.call_async(SetBool.Request(data=value))
+            rclpy.spin_until_future_complete(self.node, future, timeout_sec=10.0)
+            return future.result()
+
+        def test_1_nothing_flies_before_arm_and_enable(self):
+            ok = spin_until(self.node, lambda: self.bridge and self.bridge[-1]['link'] == 'up'
+                            and len(self.poses) > 20, 40.0)
+            self.assertTrue(ok, f'no link or telemetry: {self.bridge[-1:]}')
+            self.assertEqual(self.bridge[-1]['armed'], 'False')
+            self.assertEqual(self.bridge[-1]['enabled'], 'False')
+            refused = self.call('enable', True)
+            self.assertFalse(refused.success)
+            self.assertIn('not armed', refused.message)
+            self.assertLess(abs(self.poses[-1].pose.position.z), 0.01)   # still on the ground
+
+        def test_2_arm_enable_and_climb_to_the_setpoint(self):
+            self.assertTrue(self.call('arm', True).success)
+            armed = spin_until(self.node, lambda: self.bridge[-1]['armed'] == 'True', 15.0)
+            self.assertTrue(armed, f'not armed: {self.bridge[-1]}')
+            res = self.call('enable', True)
+            self.assertTrue(res.success, res.message)
+            spin_until(self.node, lambda: False, 30.0)
+            p = self.poses[-1].pose.position
+            self.assertLess(abs(p.z - 0.15), 0.01, f'z = {p.z}')
+            self.assertLess(abs(p.x), 0.01, f'x = {p.x}')
+            self.assertEqual(self.bridge[-1]['override'], 'driving')
+
+        def test_3_disable_runs_the_failsafe_and_the_vehicle_lands(self):
+            res = self.call('enable', False)
+            self.assertTrue(res.success)
+            landed = spin_until(self.node, lambda: self.bridge[-1]['mode'] == 'LAND', 5.0)
+            self.assertTrue(landed, f'no LAND: {self.bridge[-1]}')
+            self.assertIn('disabled', self.bridge[-1]['failsafe'])

@@ -4,28 +4,33 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# The venv is hermetic: a sourced ROS 2 puts its own site-packages on PYTHONPATH (and
+# launch_testing's pytest plugin with them, which needs ROS's other Python packages).
+# With ROS sourced and the workspace built, run the whole suite, launch tests included,
+# with ROS's python instead: python3 -m pytest (see the README).
+RUN := env -u PYTHONPATH $(PY)
 
-.PHONY: demo test bench lint gains clean
+.PHONY: demo test bench lint clean
 
 $(STAMP): requirements-dev.txt src/pvtol_control/setup.py src/pvtol_sim/setup.py src/pvtol_bridge/setup.py
-	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements-dev.txt
-	$(PY) -m pip install --quiet --no-deps -e src/pvtol_control -e src/pvtol_sim -e src/pvtol_bridge
+	env -u PYTHONPATH $(PYTHON) -m venv $(VENV)
+	$(RUN) -m pip install --quiet --upgrade pip
+	$(RUN) -m pip install --quiet -r requirements-dev.txt
+	$(RUN) -m pip install --quiet --no-deps -e src/pvtol_control -e src/pvtol_sim -e src/pvtol_bridge
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m pvtol_sim --config paper.yaml --csv out/paper.csv --plot out/paper.png
-	$(PY) -m pvtol_control.gains config/paper.yaml
+	$(RUN) -m pvtol_sim --config paper.yaml --csv out/paper.csv --plot out/paper.png
+	$(RUN) -m pvtol_control.gains config/paper.yaml
 
 test: $(STAMP)
-	$(PY) -m pytest
+	$(RUN) -m pytest
 
 bench: $(STAMP)
-	$(PY) bench/run.py
+	$(RUN) bench/run.py
 
 lint: $(STAMP)
-	$(PY) -m flake8
+	$(RUN) -m flake8
 
 clean:
 	rm -rf $(VENV) out build install log .pytest_cache .hypothesis

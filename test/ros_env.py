@@ -33,6 +33,10 @@ def _reason():
         import launch_testing  # noqa: F401
         import rclpy  # noqa: F401
     except ImportError as error:
+        if os.environ.get('ROS_DISTRO'):
+            return (f'this Python cannot import {error.name} although ROS 2 '
+                    f'{os.environ["ROS_DISTRO"]} is sourced (make test keeps its venv '
+                    "hermetic): run python3 -m pytest with ROS's Python (see the README)")
         return (f'ROS 2 Jazzy is not sourced ({error.name} missing): the topic-level '
                 'launch tests run where it is (see the README)')
     from ament_index_python.packages import get_package_share_directory, PackageNotFoundError

@@ -22,7 +22,6 @@ polls the link and ticks the core with ``time.monotonic()``; every decision is t
 core's.  On shutdown the core's failsafe runs before the link closes.
 """
 
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -30,6 +29,7 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from pvtol_bridge.core import Bridge, configs_from_params, PoseSample
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
+from pvtol_control import frames
 from pvtol_control.paramspec import ParamError
 from pvtol_control.rosnode import changes, declare, result, spin
 from rclpy.clock import Clock, ClockType
@@ -111,7 +111,7 @@ class BridgeNode(Node):
 
     @staticmethod
     def _orientation(q, pitch):
-        q.x, q.y, q.z, q.w = 0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)
+        q.x, q.y, q.z, q.w = frames.pitch_quaternion(pitch)
 
     def _pose(self, sample, stamp):
         msg = PoseStamped()

@@ -50,7 +50,7 @@ class ControllerSupervisor:
             {k: v for k, v in self.values.items() if k in ControllerConfig.__dataclass_fields__})
         self.gains_ok, self.gains_text = gain_verdict(self.values)
         if self.values['strict_gains'] and not self.gains_ok:
-            raise ParamError(f'strict_gains: the gains {self.gains_text}')
+            raise ParamError(f'strict_gains: the gain set {self.gains_text}')
         self.controller = Controller(self.config, (self.values['setpoint_x'],
                                                    self.values['setpoint_z']))
         self.pose = None            # (t_received, x, z, pitch)
@@ -78,7 +78,7 @@ class ControllerSupervisor:
             return False, str(error)
         ok, text = gain_verdict(merged)
         if merged['strict_gains'] and not ok:
-            return False, f'strict_gains is on and the new gains {text}'
+            return False, f'strict_gains is on and the new gain set {text}'
         setpoint = (merged['setpoint_x'], merged['setpoint_z'])
         if config != self.config:
             state = self.controller.observer.state
@@ -88,7 +88,7 @@ class ControllerSupervisor:
             self.controller.set_setpoint(*setpoint)
         self.values, self.config = merged, config
         self.gains_ok, self.gains_text = ok, text
-        return True, '' if ok else f'accepted, but the gains {text}'
+        return True, '' if ok else f'accepted, but the gain set {text}'
 
     def set_setpoint(self, x, z):
         """Take a new hover target; returns (ok, reason) and refuses non-finite ones."""

@@ -80,7 +80,7 @@ def test_parameter_changes_are_validated():
     assert not ok and 'u1_min' in reason
     assert sup.config.a == 0.25                      # nothing changed
     ok, reason = sup.propose({'a': 0.3})
-    assert ok and 'accepted, but the gains breaks' in reason and sup.config.a == 0.3
+    assert ok and 'accepted, but the gain set breaks' in reason and sup.config.a == 0.3
 
 
 def test_strict_gains_refuses_the_papers_gains():

@@ -45,7 +45,7 @@ from typing import NamedTuple
 from pvtol_bridge import rc_mapping
 from pvtol_bridge.params import BRIDGE_PARAMS, FAILSAFE_ACTIONS, PROFILES
 from pvtol_control import frames
-from pvtol_control.paramspec import build, ParamError, validate
+from pvtol_control.paramspec import build, defaults, ParamError, validate
 
 os.environ.setdefault('MAVLINK20', '1')
 
@@ -64,23 +64,27 @@ ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 ARM_SETTLE = 0.2          #: [s] of throttle-min overrides before the arm command
 
 
+#: Field defaults come from the parameter table, their one place.
+_DEFAULT = defaults(BRIDGE_PARAMS)
+
+
 @dataclass(frozen=True)
 class BridgeConfig:
     """The bridge core's settings (see ``params.BRIDGE_PARAMS`` for meaning and defaults)."""
 
-    profile: str = 'ardupilot'
-    source_system: int = 255
-    source_component: int = 190
-    target_system: int = 0
-    target_component: int = 1
-    rate_hz: float = 20.0
-    command_timeout: float = 0.15
-    link_timeout: float = 2.5
-    failsafe_action: str = 'land'
-    release_duration: float = 1.0
-    arm_timeout: float = 5.0
-    attitude_rate_hz: float = 50.0
-    position_rate_hz: float = 50.0
+    profile: str = _DEFAULT['profile']
+    source_system: int = _DEFAULT['source_system']
+    source_component: int = _DEFAULT['source_component']
+    target_system: int = _DEFAULT['target_system']
+    target_component: int = _DEFAULT['target_component']
+    rate_hz: float = _DEFAULT['rate_hz']
+    command_timeout: float = _DEFAULT['command_timeout']
+    link_timeout: float = _DEFAULT['link_timeout']
+    failsafe_action: str = _DEFAULT['failsafe_action']
+    release_duration: float = _DEFAULT['release_duration']
+    arm_timeout: float = _DEFAULT['arm_timeout']
+    attitude_rate_hz: float = _DEFAULT['attitude_rate_hz']
+    position_rate_hz: float = _DEFAULT['position_rate_hz']
 
     def __post_init__(self):
         """Refuse settings outside the known choices."""

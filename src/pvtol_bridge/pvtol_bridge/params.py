@@ -35,6 +35,8 @@ from pvtol_control.paramspec import ParamSpec
 NODE_NAME = 'pvtol_bridge'
 
 PROFILES = ('ardupilot', 'px4')
+THROTTLE_CURVES = ('ardupilot', 'px4', 'linear')
+PITCH_MAPPINGS = ('direct', 'rate')
 FAILSAFE_ACTIONS = ('land', 'release')
 
 RC_MAPPING_PARAMS = (
@@ -54,10 +56,10 @@ RC_MAPPING_PARAMS = (
     ParamSpec('hover_throttle', 0.35,
               'throttle output that hovers (MOT_THST_HOVER / MPC_THR_HOVER), 0..1', 0.05, 0.95),
     ParamSpec('throttle_curve', 'ardupilot', "the autopilot's stick-to-throttle curve",
-              choices=('ardupilot', 'px4', 'linear')),
+              choices=THROTTLE_CURVES),
     ParamSpec('pitch_mapping', 'direct',
               "u2 to pitch stick: direct (the paper's: stick = u2 / pitch_accel_max) or rate "
-              '(ACRO: stick = rate setpoint q + tau u2)', choices=('direct', 'rate')),
+              '(ACRO: stick = rate setpoint q + tau u2)', choices=PITCH_MAPPINGS),
     ParamSpec('pitch_accel_max', 1.0, 'direct mapping: u2 at full stick [rad/s^2]', 0.01, 100.0),
     ParamSpec('pitch_rate_max', math.radians(30.0),
               'rate mapping: pitch rate at full stick (ACRO_RP_RATE) [rad/s]', 0.01, 20.0),

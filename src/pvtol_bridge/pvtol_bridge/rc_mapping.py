@@ -62,8 +62,11 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-THROTTLE_CURVES = ('ardupilot', 'px4', 'linear')
-PITCH_MAPPINGS = ('direct', 'rate')
+from pvtol_bridge.params import PITCH_MAPPINGS, RC_MAPPING_PARAMS, THROTTLE_CURVES
+from pvtol_control.paramspec import defaults
+
+#: Default values come from the parameter table, their one place (ArduCopter's).
+_D = defaults(RC_MAPPING_PARAMS)
 
 
 @dataclass(frozen=True)
@@ -93,14 +96,17 @@ class Channel:
 class RcMapping:
     """Everything the encoder and decoder need (defaults: ArduCopter's)."""
 
-    throttle: Channel = Channel(3, 1100, 1100, 1900, 30)
-    pitch: Channel = Channel(2, 1100, 1500, 1900, 20)
-    hover_throttle: float = 0.35
-    throttle_curve: str = 'ardupilot'
-    pitch_mapping: str = 'direct'
-    pitch_accel_max: float = 1.0
-    pitch_rate_max: float = math.radians(30.0)
-    pitch_rate_tau: float = 0.05
+    throttle: Channel = Channel(_D['throttle_channel'], _D['throttle_min'], _D['throttle_min'],
+                                _D['throttle_max'], _D['throttle_dead_zone'],
+                                _D['throttle_reversed'])
+    pitch: Channel = Channel(_D['pitch_channel'], _D['pitch_min'], _D['pitch_trim'],
+                             _D['pitch_max'], _D['pitch_dead_zone'], _D['pitch_reversed'])
+    hover_throttle: float = _D['hover_throttle']
+    throttle_curve: str = _D['throttle_curve']
+    pitch_mapping: str = _D['pitch_mapping']
+    pitch_accel_max: float = _D['pitch_accel_max']
+    pitch_rate_max: float = _D['pitch_rate_max']
+    pitch_rate_tau: float = _D['pitch_rate_tau']
 
     def __post_init__(self):
         """Refuse inconsistent settings with a reason (ValueError)."""

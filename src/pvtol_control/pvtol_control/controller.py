@@ -29,7 +29,7 @@ from pvtol_control import frames
 from pvtol_control.law import altitude_law, nested_saturations
 from pvtol_control.observer import Observer
 from pvtol_control.params import CONTROLLER_PARAMS
-from pvtol_control.paramspec import build, ParamError
+from pvtol_control.paramspec import build, defaults, ParamError
 
 _isfinite = math.isfinite
 _G = frames.GRAVITY
@@ -39,24 +39,28 @@ class NonFiniteInput(ValueError):
     """A measurement or time given to the controller was NaN or infinite."""
 
 
+#: Field defaults come from the parameter table, their one place.
+_DEFAULT = defaults(CONTROLLER_PARAMS)
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The controller's gains and guards (defaults: the paper's table)."""
 
-    rate_hz: float = 20.0
-    a1: float = 0.4
-    a2: float = 0.04
-    a: float = 0.25
-    b: float = 0.12
-    c: float = 0.6
-    d: float = 0.03
-    k11: float = 4.0
-    k12: float = 2.0
-    k21: float = 4.0
-    k22: float = 2.0
-    max_tilt: float = math.pi / 3.0
-    u1_min: float = 0.1
-    u1_max: float = 2.0
+    rate_hz: float = _DEFAULT['rate_hz']
+    a1: float = _DEFAULT['a1']
+    a2: float = _DEFAULT['a2']
+    a: float = _DEFAULT['a']
+    b: float = _DEFAULT['b']
+    c: float = _DEFAULT['c']
+    d: float = _DEFAULT['d']
+    k11: float = _DEFAULT['k11']
+    k12: float = _DEFAULT['k12']
+    k21: float = _DEFAULT['k21']
+    k22: float = _DEFAULT['k22']
+    max_tilt: float = _DEFAULT['max_tilt']
+    u1_min: float = _DEFAULT['u1_min']
+    u1_max: float = _DEFAULT['u1_max']
 
     @classmethod
     def from_params(cls, params):

@@ -24,7 +24,7 @@ constraints) and keeps the numbers /diagnostics reports.  Time is always an argu
 
 import math
 
-from pvtol_control.controller import Controller, ControllerConfig, NonFiniteInput
+from pvtol_control.controller import Controller, ControllerConfig
 from pvtol_control.gains import check_gains
 from pvtol_control.params import CONTROLLER_PARAMS
 from pvtol_control.paramspec import ParamError, validate
@@ -46,8 +46,7 @@ class ControllerSupervisor:
 
     def __init__(self, values=None):
         self.values = validate(CONTROLLER_PARAMS, values or {})
-        self.config = ControllerConfig.from_params(
-            {k: v for k, v in self.values.items() if k in ControllerConfig.__dataclass_fields__})
+        self.config = ControllerConfig.from_params(self.values)
         self.gains_ok, self.gains_text = gain_verdict(self.values)
         if self.values['strict_gains'] and not self.gains_ok:
             raise ParamError(f'strict_gains: the gain set {self.gains_text}')
@@ -72,8 +71,7 @@ class ControllerSupervisor:
                 if name in by_name and by_name[name].read_only:
                     raise ParamError(f'{name} is read-only (set it at start-up)')
             merged = validate(CONTROLLER_PARAMS, {**self.values, **changes})
-            config = ControllerConfig.from_params(
-                {k: v for k, v in merged.items() if k in ControllerConfig.__dataclass_fields__})
+            config = ControllerConfig.from_params(merged)
         except ParamError as error:
             return False, str(error)
         ok, text = gain_verdict(merged)
@@ -149,9 +147,6 @@ class ControllerSupervisor:
         _, x, z, pitch = self.pose
         try:
             out = self.controller.step(now, x, z, pitch, self.imu[1])
-        except NonFiniteInput as error:          # unreachable: inputs are checked above
-            self._refuse(str(error))
-            return None
         except ValueError as error:              # the clock went backwards (sim reset)
             self.controller.reset()
             self.state, self.reason = 'waiting', f'{error}: restarting the observer'

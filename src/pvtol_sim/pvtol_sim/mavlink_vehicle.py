@@ -55,7 +55,8 @@ from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE, RC_MAPPING_PARAMS
 from pvtol_control import frames
 from pvtol_control.configfiles import find_config
-from pvtol_control.paramspec import build, load_params_file, ParamError, ParamSpec, validate
+from pvtol_control.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
+from pvtol_control.paramspec import validate
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import Plant, SimConfig
 
@@ -90,18 +91,22 @@ VEHICLE_PARAMS = (
 ) + RC_MAPPING_PARAMS
 
 
+#: Field defaults come from the parameter table, their one place.
+_DEFAULT = defaults(VEHICLE_PARAMS)
+
+
 @dataclass(frozen=True)
 class VehicleConfig:
     """The simulated autopilot's settings (see ``VEHICLE_PARAMS``)."""
 
-    system_id: int = 1
-    component_id: int = 1
-    gcs_system_id: int = 255
-    rc_override_time: float = 3.0
-    rc_fs_timeout: float = 1.0
-    yaw: float = 0.0
-    land_speed: float = 0.5
-    heartbeat_rate_hz: float = 1.0
+    system_id: int = _DEFAULT['system_id']
+    component_id: int = _DEFAULT['component_id']
+    gcs_system_id: int = _DEFAULT['gcs_system_id']
+    rc_override_time: float = _DEFAULT['rc_override_time']
+    rc_fs_timeout: float = _DEFAULT['rc_fs_timeout']
+    yaw: float = _DEFAULT['yaw']
+    land_speed: float = _DEFAULT['land_speed']
+    heartbeat_rate_hz: float = _DEFAULT['heartbeat_rate_hz']
 
 
 class Vehicle:
@@ -358,8 +363,7 @@ def vehicle_params(paths=(), overrides=None):
     values.update(overrides or {})
     merged = validate(VEHICLE_PARAMS, values)
     sim_merged = validate(SIM_PARAMS, sim_values)
-    sim = SimConfig.from_params({k: v for k, v in sim_merged.items()
-                                 if k in SimConfig.__dataclass_fields__})
+    sim = SimConfig.from_params(sim_merged)
     return merged, sim
 
 

@@ -25,37 +25,41 @@ import math
 import random
 
 from pvtol_control import frames
-from pvtol_control.paramspec import build
+from pvtol_control.paramspec import build, defaults
 from pvtol_sim.model import ground_contact, rk4_step
 from pvtol_sim.params import SIM_PARAMS
+
+
+#: Field defaults come from the parameter table, their one place.
+_DEFAULT = defaults(SIM_PARAMS)
 
 
 @dataclass(frozen=True)
 class SimConfig:
     """Plant, sensor and disturbance settings (see ``params.SIM_PARAMS``)."""
 
-    epsilon: float = 0.0
-    x0: float = 0.0
-    z0: float = 0.0
-    vx0: float = 0.0
-    vz0: float = 0.0
-    pitch0: float = math.radians(-6.0)
-    pitch_rate0: float = 0.0
-    physics_rate_hz: float = 100.0
-    pose_rate_hz: float = 50.0
-    imu_rate_hz: float = 100.0
-    ground_contact: bool = True
-    pose_noise_m: float = 0.0
-    pitch_noise_rad: float = 0.0
-    gyro_noise_rad_s: float = 0.0
-    sensor_delay_s: float = 0.0
-    seed: int = 0
-    disturbance_ax: float = 0.0
-    disturbance_az: float = 0.0
-    gust_ax: float = 0.0
-    gust_start: float = 0.0
-    gust_duration: float = 0.0
-    command_timeout: float = 0.5
+    epsilon: float = _DEFAULT['epsilon']
+    x0: float = _DEFAULT['x0']
+    z0: float = _DEFAULT['z0']
+    vx0: float = _DEFAULT['vx0']
+    vz0: float = _DEFAULT['vz0']
+    pitch0: float = _DEFAULT['pitch0']
+    pitch_rate0: float = _DEFAULT['pitch_rate0']
+    physics_rate_hz: float = _DEFAULT['physics_rate_hz']
+    pose_rate_hz: float = _DEFAULT['pose_rate_hz']
+    imu_rate_hz: float = _DEFAULT['imu_rate_hz']
+    ground_contact: bool = _DEFAULT['ground_contact']
+    pose_noise_m: float = _DEFAULT['pose_noise_m']
+    pitch_noise_rad: float = _DEFAULT['pitch_noise_rad']
+    gyro_noise_rad_s: float = _DEFAULT['gyro_noise_rad_s']
+    sensor_delay_s: float = _DEFAULT['sensor_delay_s']
+    seed: int = _DEFAULT['seed']
+    disturbance_ax: float = _DEFAULT['disturbance_ax']
+    disturbance_az: float = _DEFAULT['disturbance_az']
+    gust_ax: float = _DEFAULT['gust_ax']
+    gust_start: float = _DEFAULT['gust_start']
+    gust_duration: float = _DEFAULT['gust_duration']
+    command_timeout: float = _DEFAULT['command_timeout']
 
     @classmethod
     def from_params(cls, params):

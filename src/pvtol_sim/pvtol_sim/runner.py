@@ -49,13 +49,8 @@ class Scenario:
         """Read a ROS 2 params file: the pvtol_controller and pvtol_sim sections."""
         ctrl = load_params_file(path, CONTROLLER_NODE, CONTROLLER_PARAMS)
         sim = load_params_file(path, SIM_NODE, SIM_PARAMS)
-        return cls(ControllerConfig.from_params(_only(ctrl, ControllerConfig)),
-                   SimConfig.from_params(_only(sim, SimConfig)),
+        return cls(ControllerConfig.from_params(ctrl), SimConfig.from_params(sim),
                    (ctrl['setpoint_x'], ctrl['setpoint_z']))
-
-
-def _only(values, cls):
-    return {k: v for k, v in values.items() if k in cls.__dataclass_fields__}
 
 
 def simulate(scenario, duration):

@@ -54,8 +54,7 @@ class SimNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.values = declare(self, SIM_PARAMS)
-        config = SimConfig.from_params(
-            {k: v for k, v in self.values.items() if k in SimConfig.__dataclass_fields__})
+        config = SimConfig.from_params(self.values)
         self.sim = SimStepper(config, self.values['realtime_factor'],
                               self.values['publish_clock'])
         self.publish_clock = self.values['publish_clock']

@@ -1,5 +1,7 @@
-# The MAVLink bridge for PX4 (MANUAL_CONTROL in STABILIZED).  Untested against PX4:
-# only the frames are unit-tested.  The signing key never goes here.
+# The MAVLink bridge for PX4 (MANUAL_CONTROL in STABILIZED or ACRO).  Untested against
+# PX4: its SITL cannot be built here.  The bridge reads MPC_THR_HOVER and
+# MPC_MAN_TILT_MAX from the autopilot; calibrate the rest with python -m
+# pvtol_bridge.calibrate.  The signing key never goes here.
 /**/pvtol_bridge:
   ros__parameters:
     url: udpin:127.0.0.1:14550
@@ -12,7 +14,9 @@
     failsafe_action: land
     attitude_rate_hz: 50.0
     position_rate_hz: 50.0
+    autopilot_params: read
     hover_throttle: 0.5         # MPC_THR_HOVER
     throttle_curve: px4
-    pitch_mapping: direct
-    pitch_accel_max: 1.0
+    pitch_mapping: auto
+    angle_boost: false          # STABILIZED does not divide the throttle by cos(tilt)
+    level_gain: 0.0             # no ACRO trainer in PX4

@@ -15,6 +15,7 @@
 """Bridge core and MAVLink vehicle simulator over real UDP on loopback (127.0.0.1 only)."""
 
 import dataclasses
+import math
 import os
 import random
 import socket
@@ -26,7 +27,7 @@ from pvtol_bridge.link import MavlinkLink
 from pvtol_control.configfiles import find_config
 from pvtol_sim.mavlink_runner import make_bridge, simulate_mavlink
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
-from pvtol_sim.runner import Scenario, simulate, summarize
+from pvtol_sim.runner import Scenario
 import pytest
 
 os.environ.setdefault('MAVLINK20', '1')
@@ -41,9 +42,11 @@ def paper():
     return Scenario.from_file(find_config('paper.yaml'))
 
 
-def near_hover(pitch0=-0.035):
+def from_the_ground():
+    """Return the real-autopilot flight: on the ground, level, to (0, 1.5 m)."""
     sc = paper()
-    return dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, z0=0.15, pitch0=pitch0))
+    return dataclasses.replace(sc, setpoint=(0.0, 1.5),
+                               sim=dataclasses.replace(sc.sim, pitch0=0.0))
 
 
 def free_port():
@@ -57,31 +60,33 @@ def pair(vehicle_overrides=None, bridge_overrides=None, scenario=None):
     bridge = make_bridge(dict({'url': 'udpin:127.0.0.1:0'}, **(bridge_overrides or {})))
     values, _ = vehicle_params((), dict(
         {'url': f'udpout:127.0.0.1:{bridge.link.local_port}'}, **(vehicle_overrides or {})))
-    vehicle = make_vehicle(values, (scenario or paper()).sim)
+    vehicle = make_vehicle(values, (scenario or from_the_ground()).sim)
     return bridge, vehicle
 
 
-def run_until(bridge, vehicle, t, stop, done, command=True, realtime=False):
-    """Step both ends at 100 Hz from t until done(t) or stop; the bridge ticks at 20 Hz."""
+def run_until(bridge, vehicle, t, stop, done, command=True, realtime=False, u1=1.0):
+    """Step both ends at 400 Hz from t until done(t) or stop; the bridge ticks at 20 Hz."""
     start = time.monotonic()
     i = 0
+    t0 = t
     while t < stop and not done(t):
         i += 1
-        t += 0.01
+        t = t0 + i * 0.0025
         if realtime:
-            time.sleep(max(0.0, start + i * 0.01 - time.monotonic()))
+            time.sleep(max(0.0, start + i * 0.0025 - time.monotonic()))
         vehicle.poll(t)
         vehicle.step(t)
         bridge.poll(t)
-        if i % 5 == 0:
+        if i % 20 == 0:
             if command:
-                bridge.set_command(t, G, 0.0)
+                bridge.set_command(t, G * u1, 0.0)
             bridge.tick(t)
     return t
 
 
 def armed_and_enabled(bridge, vehicle, realtime=False):
-    t = run_until(bridge, vehicle, 0.0, 5.0, lambda t: bridge.link_up(t), realtime=realtime)
+    t = run_until(bridge, vehicle, 0.0, 5.0, lambda t: bridge.link_up(t)
+                  and bridge.telemetry_fresh(t) and bridge.params_ready, realtime=realtime)
     assert bridge.request_arm(True, t)[0]
     t = run_until(bridge, vehicle, t, 10.0, lambda t: bridge.state == 'holding',
                   realtime=realtime)
@@ -97,41 +102,37 @@ def close(*things):
         getattr(thing, 'link', thing).close()
 
 
-def test_closed_loop_hover_through_mavlink_settles_like_the_embedded_runner():
-    sc = paper()
+def test_closed_loop_through_mavlink_takes_off_and_holds_the_setpoint():
+    sc = from_the_ground()
     rows, bridge, vehicle = simulate_mavlink(sc, 60.0, realtime=False)
-    s = summarize(rows, sc.setpoint)
-    ref = summarize(simulate(sc, 60.0), sc.setpoint)
-    assert abs(s['final_x']) < 0.01 and abs(s['final_z'] - 0.15) < 0.005
-    assert abs(s['final_pitch_deg']) < 0.5
-    for key in ('settle_time_x', 'settle_time_z', 'settle_time_pitch'):
-        assert s[key] is not None and abs(s[key] - ref[key]) < 2.0, (key, s[key], ref[key])
+    assert abs(rows['z'][-1] - 1.5) < 0.05 and max(rows['z']) < 2.0
+    assert abs(rows['x'][-1]) < 0.3 and abs(math.degrees(rows['pitch'][-1])) < 0.5
+    assert bridge.hover.phase == 'idle' and vehicle.mode == 9     # landing after the run
     assert vehicle.accepted_overrides == pytest.approx(60 * 20, abs=30)
     assert vehicle.rejected_overrides == 0
+    assert vehicle.param_requests >= 20                            # its parameters were read
 
 
 def test_overrides_from_system_255_at_20_hz_with_untouched_channels_at_ignore():
-    rows, bridge, vehicle = simulate_mavlink(near_hover(), 2.0, realtime=True)
-    log = [entry for entry in vehicle.override_log if entry[2][2] not in (0, 1100)]
-    assert {sender for _, sender, _ in log} == {255}
+    rows, bridge, vehicle = simulate_mavlink(from_the_ground(), 2.0, realtime=True)
+    log = [entry for entry in vehicle.override_log if entry[2][2] not in (0, 1000)]
+    assert log and {sender for _, sender, _ in log} == {255}
     times = [t for t, _, _ in log]
     rate = (len(times) - 1) / (times[-1] - times[0])
     assert 18.0 <= rate <= 22.0, rate
     gaps = [b - a for a, b in zip(times, times[1:])]
     assert max(gaps) < 0.12
     for _, _, values in log:
-        assert values[0] == 65535 and values[3:8] == (65535,) * 5
-        assert values[8:] == (0,) * 10
-        assert 1100 <= values[1] <= 1900 and 1100 <= values[2] <= 1900
-    assert abs(rows['z'][-1] - 0.15) < 0.02
+        assert values[3:8] == (65535,) * 5 and values[8:] == (0,) * 10
+        assert all(1000 <= v <= 2000 for v in values[:3])    # roll, pitch, throttle driven
 
 
 def test_commands_stop_failsafe_reaches_the_vehicle_within_250_ms():
-    bridge, vehicle = pair(scenario=near_hover())
-    vehicle.paused = True
+    bridge, vehicle = pair()
     try:
-        t = armed_and_enabled(bridge, vehicle, realtime=True)
-        vehicle.paused = False
+        t = armed_and_enabled(bridge, vehicle)
+        t = run_until(bridge, vehicle, t, t + 30.0, lambda t: bridge.hover.airborne)
+        t = run_until(bridge, vehicle, t, t + 3.0, lambda t: False)      # in the air
         t = run_until(bridge, vehicle, t, t + 0.5, lambda t: False, realtime=True)
         last_command = bridge.command[0]
         wall_last = time.monotonic()
@@ -152,16 +153,21 @@ def test_arming_interlock_refuses_throttle_high():
         values = [65535] * 8 + [0] * 10
         values[2] = 1600
         target.mav.rc_channels_override_send(1, 1, *values)
-        target.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
         vehicle.poll(1.0)
-        assert not vehicle.armed and 'Arm: Throttle too high' in vehicle.statustexts
-        values[2] = 1100
-        target.mav.rc_channels_override_send(1, 1, *values)
+        vehicle.step(1.05)          # the firmware reads the override rc_latency later
         target.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        vehicle.poll(1.05)
+        assert not vehicle.armed and 'Arm: Throttle too high' in vehicle.statustexts
+        values[2] = 1000
+        target.mav.rc_channels_override_send(1, 1, *values)
         vehicle.poll(1.1)
+        vehicle.step(1.15)
+        target.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        vehicle.poll(1.15)
         assert vehicle.armed
-        assert [r for _, c, r in vehicle.commands if c == 400] == [
-            mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_ACCEPTED]
+        results = [r for _, c, r in vehicle.commands if c == 400]
+        assert results[0] == mavlink.MAV_RESULT_DENIED
+        assert results[-1] == mavlink.MAV_RESULT_ACCEPTED
     finally:
         close(bridge, vehicle)
 
@@ -186,7 +192,7 @@ def test_foreign_system_ids_are_ignored_both_ways():
         time.sleep(0.02)
         lone.poll(0.0)
         assert (lone.accepted_overrides, lone.rejected_overrides) == (0, 1)
-        assert lone.rc(3, 0.0) is None
+        assert lone.rc(3, 1.0) is None
         close(intruder, lone, rogue)
     finally:
         close(bridge, vehicle)
@@ -237,32 +243,33 @@ class LossyRelay(threading.Thread):
         self.sock.close()
 
 
-def test_lossy_relay_with_jitter_still_hovers():
+def test_lossy_relay_with_jitter_still_flies():
     bridge_port = free_port()
     relay = LossyRelay(bridge_port)
     relay.start()
     try:
-        sc = near_hover(pitch0=-0.03)
+        # a calibrated seed and a short search, so it is in the air within the 8 s
         rows, bridge, vehicle = simulate_mavlink(
-            sc, 5.0, bridge_values={'url': f'udpin:127.0.0.1:{bridge_port}'},
+            from_the_ground(), 8.0,
+            bridge_values={'url': f'udpin:127.0.0.1:{bridge_port}', 'hover_seed': 0.361,
+                           'hover_search_start': 0.95},
             vehicle_values={'url': f'udpout:127.0.0.1:{relay.port}'}, realtime=True)
     finally:
         relay.stop()
     assert relay.dropped > 0.1 * (relay.dropped + relay.passed)
     assert bridge.failsafe in (None, 'disabled by request', 'shutdown')
-    assert max(abs(z - 0.15) for z in rows['z']) < 0.03
-    assert abs(rows['pitch'][-1]) < abs(sc.sim.pitch0) * 0.5
-    ref = simulate(sc, 5.0)      # the same flight without MAVLink, loss or jitter
-    assert max(abs(x) for x in rows['x']) < 2.0 * max(abs(x) for x in ref['x']) + 0.05
+    assert rows['z'][-1] > 0.5 and max(rows['z']) < 2.0       # took off, no leap
+    assert max(abs(math.degrees(p)) for p in rows['pitch']) < 2.0
+    assert max(abs(x) for x in rows['x']) < 0.2
 
 
 def test_with_signing_unsigned_frames_change_nothing(monkeypatch):
     monkeypatch.setenv(KEY_ENV, 'correct horse battery staple')
-    sc = near_hover()
-    rows, bridge, vehicle = simulate_mavlink(sc, 3.0, bridge_values={'signing_key_env': KEY_ENV},
+    sc = from_the_ground()
+    rows, bridge, vehicle = simulate_mavlink(sc, 25.0, bridge_values={'signing_key_env': KEY_ENV},
                                              realtime=False)
     assert vehicle.link.signing and bridge.link.signing
-    assert abs(rows['z'][-1] - 0.15) < 0.01 and vehicle.accepted_overrides >= 55
+    assert rows['z'][-1] > 0.5 and vehicle.accepted_overrides >= 25 * 20 - 5
     port = free_port()
     values, _ = vehicle_params((), {'url': f'udpin:127.0.0.1:{port}', 'signing_key_env': KEY_ENV})
     signed = make_vehicle(values, sc.sim)
@@ -330,8 +337,7 @@ def test_random_and_truncated_frames_crash_nothing(fuzz_pair, data):
 @given(st.lists(st.floats(width=32, allow_nan=True, allow_infinity=True),
                 min_size=6, max_size=6))
 def test_non_finite_telemetry_never_becomes_a_sample(values):
-    from pvtol_bridge.core import Bridge, BridgeConfig
-    from pvtol_bridge.rc_mapping import RcMapping
+    from pvtol_bridge.core import Bridge, configs_from_params
 
     class Quiet:
 
@@ -341,7 +347,8 @@ def test_non_finite_telemetry_never_becomes_a_sample(values):
         def receive(self):
             return []
 
-    core = Bridge(BridgeConfig(), RcMapping(), Quiet())
+    config, adapter, merged = configs_from_params({})
+    core = Bridge(config, adapter, Quiet(), merged)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     rx = mavlink.MAVLink(None)
 
@@ -362,11 +369,16 @@ def test_config_files_validate():
     from pvtol_bridge.core import configs_from_params
     from pvtol_bridge.params import BRIDGE_PARAMS
     from pvtol_control.paramspec import load_params_file
-    for name, profile in (('mavlink_ardupilot.yaml', 'ardupilot'), ('mavlink_px4.yaml', 'px4')):
+    for name, profile in (('mavlink_ardupilot.yaml', 'ardupilot'), ('mavlink_px4.yaml', 'px4'),
+                          ('mavlink_ardupilot_sitl.yaml', 'ardupilot')):
         values = load_params_file(find_config(name), 'pvtol_bridge', BRIDGE_PARAMS)
         assert configs_from_params(values)[0].profile == profile
+    sitl = load_params_file(find_config('mavlink_ardupilot_sitl.yaml'), 'pvtol_bridge')
+    for calibrated in ('angle_lead1', 'angle_lead2', 'rate_lead', 'hover_pitch', 'hover_roll',
+                       'hover_seed', 'vertical_drag'):
+        assert calibrated in sitl, calibrated
     values, sim = vehicle_params((find_config('mavlink_ardupilot.yaml'),))
-    assert values['gcs_system_id'] == 255 and values['hover_throttle'] == 0.35
+    assert values['gcs_system_id'] == 255 and values['mot_thst_hover'] == 0.39
 
 
 def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
@@ -375,4 +387,6 @@ def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
                '--csv', str(tmp_path / 'm.csv')])
     assert rc == 0
     out = capsys.readouterr().out
-    assert '"final_z"' in out and (tmp_path / 'm.csv').read_text().startswith('t,x,z')
+    assert '"final_z"' in out and '"flight"' in out
+    header = (tmp_path / 'm.csv').read_text().splitlines()[0]
+    assert header.startswith('t,x,z') and header.endswith('throttle_pwm,pitch_pwm,roll_pwm,hover')

@@ -20,16 +20,32 @@ Pure logic over a link object (``link.MavlinkLink`` or a test double with ``send
 so the watchdogs are unit-tested without sleeping.  One ``tick(now)`` per period of
 ``rate_hz`` (20 Hz) sends at most one override frame.
 
+The core is the state machine; the vehicle adapter that makes a real autopilot present
+the paper's model (2) to the controller lives in its own modules, each used here:
+
+- ``autopilot``: the autopilot's RC setup, hover, ANGLE_MAX and ACRO parameters, read
+  at connect and used in place of the configured ones;
+- ``hover``: the hover-thrust estimate, so u1 = 1 means hover on the real vehicle;
+- ``attitude``: the attitude-loop inversion, so the pitch acceleration follows u2;
+- ``crossaxis``: the out-of-plane hold on the roll channel (outside the paper);
+- ``rc_mapping``: sticks to PWM through the autopilot's curve and dead zones.
+
 Safety rules (DESIGN.md, SAFETY CONTRACT):
 
 - Overrides are sent only while the link is up (a vehicle heartbeat within
-  ``link_timeout``), the operator has enabled the bridge, and the last command is
-  younger than ``command_timeout``.  Channels the bridge does not drive are sent as
-  *ignore* (65535 on 1-8, 0 on the MAVLink 2 extensions 9-18).
-- Disable, stale commands, link loss and shutdown run ``failsafe_action``.  ``land``
-  (the default; see ``params``) asks for LAND and holds hover throttle with the pitch
-  stick centred until a heartbeat shows LAND, then releases the channels; ``release``
-  releases at once (0 on 1-8, 65534 on 9-18; PX4: MANUAL_CONTROL stops).  A failsafe
+  ``link_timeout``), the operator has enabled the bridge, the last command is younger
+  than ``command_timeout`` and ATTITUDE and LOCAL_POSITION_NED are younger than
+  ``telemetry_timeout``.  Channels the bridge does not drive are sent as *ignore*
+  (65535 on 1-8, 0 on the MAVLink 2 extensions 9-18).
+- Enable is refused, with the reason, unless the vehicle is armed, in a mode whose
+  stick meaning the bridge knows (ArduCopter STABILIZE or ACRO; PX4 STABILIZED or ACRO)
+  and, with ``autopilot_params: read``, its parameters have been read.
+- Disable, stale commands or telemetry, link loss and shutdown run ``failsafe_action``.
+  ``land`` (the default; see ``params``) asks for LAND and holds the estimated hover
+  throttle with the sticks centred until a heartbeat shows LAND, then releases the
+  channels; ``release`` releases at once (0 on 1-8, 65534 on 9-18; PX4: MANUAL_CONTROL
+  stops).  A mode change that the bridge did not ask for (the pilot's switch) releases
+  at once, whatever ``failsafe_action`` says: the pilot has taken over.  A failsafe
   latches: only a new enable request drives again.
 - Arming only on request, only while not enabled, with the throttle held at minimum
   (the bridge sends throttle-min overrides while it arms).
@@ -37,13 +53,16 @@ Safety rules (DESIGN.md, SAFETY CONTRACT):
 - Telemetry and heartbeats from a system other than the locked vehicle are ignored.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import os
 from typing import NamedTuple
 
-from pvtol_bridge import rc_mapping
-from pvtol_bridge.params import BRIDGE_PARAMS, FAILSAFE_ACTIONS, PROFILES
+from pvtol_bridge import autopilot, rc_mapping
+from pvtol_bridge.attitude import ANGLE, AxisModel, DIRECT, hold_stick, PitchAdapter, RATE
+from pvtol_bridge.crossaxis import cross_plane, CrossAxisConfig, CrossAxisHold
+from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
+from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, FAILSAFE_ACTIONS, PROFILES
 from pvtol_control import frames
 from pvtol_control.paramspec import build, defaults, ParamError, validate
 
@@ -56,12 +75,15 @@ RELEASE = 0               #: channels 1-8: back to the RC receiver
 EXT_IGNORE = 0            #: channels 9-18: leave as is
 EXT_RELEASE = 65534       #: channels 9-18: back to the RC receiver
 N_CHANNELS = 18
-COPTER_LAND = 9           #: ArduCopter custom_mode of LAND
+COPTER_STABILIZE, COPTER_ACRO, COPTER_LAND = 0, 1, 9   #: ArduCopter custom modes
+COPTER_MODES = {0: 'STABILIZE', 1: 'ACRO', 2: 'ALT_HOLD', 3: 'AUTO', 4: 'GUIDED', 5: 'LOITER',
+                6: 'RTL', 9: 'LAND', 20: 'GUIDED_NOGPS'}
 PX4_LAND = (4 << 16) | (6 << 24)   #: PX4 custom_mode AUTO.LAND
-COPTER_MODES = {0: 'STABILIZE', 1: 'ACRO', 2: 'ALT_HOLD', 3: 'AUTO', 5: 'LOITER', 6: 'RTL',
-                9: 'LAND'}
+PX4_MAIN_MODES = {1: 'MANUAL', 2: 'ALTCTL', 3: 'POSCTL', 4: 'AUTO', 5: 'ACRO', 6: 'OFFBOARD',
+                  7: 'STABILIZED'}
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 ARM_SETTLE = 0.2          #: [s] of throttle-min overrides before the arm command
+PARAM_RETRY = 1.0         #: [s] between PARAM_REQUEST_READ rounds
 
 
 #: Field defaults come from the parameter table, their one place.
@@ -80,11 +102,14 @@ class BridgeConfig:
     rate_hz: float = _DEFAULT['rate_hz']
     command_timeout: float = _DEFAULT['command_timeout']
     link_timeout: float = _DEFAULT['link_timeout']
+    telemetry_timeout: float = _DEFAULT['telemetry_timeout']
     failsafe_action: str = _DEFAULT['failsafe_action']
     release_duration: float = _DEFAULT['release_duration']
     arm_timeout: float = _DEFAULT['arm_timeout']
     attitude_rate_hz: float = _DEFAULT['attitude_rate_hz']
     position_rate_hz: float = _DEFAULT['position_rate_hz']
+    autopilot_params: str = _DEFAULT['autopilot_params']
+    param_timeout: float = _DEFAULT['param_timeout']
 
     def __post_init__(self):
         """Refuse settings outside the known choices."""
@@ -93,16 +118,66 @@ class BridgeConfig:
         if self.failsafe_action not in FAILSAFE_ACTIONS:
             raise ParamError(f'failsafe_action {self.failsafe_action!r} not in '
                              f'{FAILSAFE_ACTIONS}')
+        if self.autopilot_params not in AUTOPILOT_PARAMS:
+            raise ParamError(f'autopilot_params {self.autopilot_params!r} not in '
+                             f'{AUTOPILOT_PARAMS}')
+
+
+@dataclass(frozen=True)
+class Adapter:
+    """The vehicle adapter's settings: RC mapping, attitude models, hover, out-of-plane."""
+
+    mapping: rc_mapping.RcMapping
+    pitch_mapping: str
+    angle: AxisModel
+    rate: AxisModel
+    direct: AxisModel
+    angle_boost: bool
+    hover_pitch: float
+    hover_roll: float
+    horizontal_drag: float
+    hover: HoverConfig
+    cross: CrossAxisConfig
+
+    @classmethod
+    def from_params(cls, p):
+        """Build from validated bridge parameters; ValueError/ParamError says what is wrong."""
+        common = {'limit': p['pitch_limit'], 'sync_time': p['pitch_sync_time'],
+                  'angle_max': p['angle_max'], 'rate_max': p['rate_max'],
+                  'expo': p['rate_expo'], 'k_level': p['level_gain'],
+                  'accel_max': p['pitch_accel_max'], 'trim': p['hover_pitch']}
+        return cls(
+            rc_mapping.RcMapping.from_params(p), p['pitch_mapping'],
+            AxisModel(ANGLE, lead1=p['angle_lead1'], lead2=p['angle_lead2'], **common),
+            AxisModel(RATE, lead1=p['rate_lead'], lead2=0.0, **common),
+            AxisModel(DIRECT, **common),
+            p['angle_boost'], p['hover_pitch'], p['hover_roll'],
+            p['horizontal_drag'] if p['drag_compensation'] else 0.0,
+            HoverConfig(enabled=p['hover_estimation'], bound=p['hover_range'],
+                        search_start=p['hover_search_start'],
+                        search_rate=p['hover_search_rate'], drift=p['hover_drift'],
+                        thrust_delay=p['thrust_delay'], vertical_drag=p['vertical_drag'],
+                        drag_compensation=p['drag_compensation']),
+            CrossAxisConfig(enabled=p['out_of_plane_hold'], kp=p['out_of_plane_kp'],
+                            kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']))
+
+    def model(self, mapping):
+        """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
+        return {ANGLE: self.angle, RATE: self.rate, DIRECT: self.direct}[mapping]
+
+    def roll_model(self, mapping):
+        """Return the roll AxisModel of ``mapping``: the pitch's, the hover roll its trim."""
+        return replace(self.model(mapping), trim=self.hover_roll)
 
 
 def configs_from_params(values):
-    """Return (BridgeConfig, RcMapping, all validated values) from a parameter dict."""
+    """Return (BridgeConfig, Adapter, all validated values) from a parameter dict."""
     merged = validate(BRIDGE_PARAMS, values)
     try:
-        mapping = rc_mapping.RcMapping.from_params(merged)
+        adapter = Adapter.from_params(merged)
     except ValueError as error:
         raise ParamError(str(error)) from None
-    return build(BridgeConfig, BRIDGE_PARAMS, merged), mapping, merged
+    return build(BridgeConfig, BRIDGE_PARAMS, merged), adapter, merged
 
 
 class PoseSample(NamedTuple):
@@ -122,6 +197,36 @@ class ImuSample(NamedTuple):
     t: float
     pitch: float
     pitch_rate: float
+
+
+class Attitude(NamedTuple):
+    """ATTITUDE as received (FRD, MAVLink signs) and its receive time."""
+
+    t: float
+    roll: float
+    pitch: float
+    yaw: float
+    roll_rate: float
+    pitch_rate: float
+
+
+class Position(NamedTuple):
+    """LOCAL_POSITION_NED as received and its receive time."""
+
+    t: float
+    north: float
+    east: float
+    down: float
+    v_north: float
+    v_east: float
+    v_down: float
+
+
+class ProbeInput(NamedTuple):
+    """What ``calibrate`` puts in place of the adapter while it flies a step test."""
+
+    pitch_stick: float = None     #: the pitch stick [-1, 1], autopilot sign; None: adapter's
+    thrust_scale: float = None    #: multiplies the thrust the adapter asks; None: 1
 
 
 class Sent(NamedTuple):
@@ -150,13 +255,34 @@ def plane_position(north, east, down, yaw0):
     return north * math.cos(yaw0) + east * math.sin(yaw0), -down
 
 
+def mode_name(profile, custom_mode):
+    """Return a readable name of a heartbeat's custom mode."""
+    if custom_mode is None:
+        return 'unknown'
+    if profile == 'px4':
+        return PX4_MAIN_MODES.get((custom_mode >> 16) & 0xFF, str(custom_mode))
+    return COPTER_MODES.get(custom_mode, str(custom_mode))
+
+
+def stick_meaning(profile, custom_mode):
+    """Return what the pitch stick means in ``custom_mode``: 'angle', 'rate' or None."""
+    if custom_mode is None:
+        return None
+    if profile == 'px4':
+        main = (custom_mode >> 16) & 0xFF
+        return ANGLE if main in (1, 7) else RATE if main == 5 else None
+    return {COPTER_STABILIZE: ANGLE, COPTER_ACRO: RATE}.get(custom_mode)
+
+
 class Bridge:
     """The bridge's state machine, driven by ``poll``, ``tick`` and the requests."""
 
-    def __init__(self, config, mapping, link):
+    def __init__(self, config, adapter, link, values=None):
         self.config = config
-        self.mapping = mapping
+        self.adapter = adapter
         self.link = link
+        self.values = validate(BRIDGE_PARAMS, values or {})   #: configured parameters
+        self.values_in_force = self.values   #: with the autopilot's, once read
         self.target = (config.target_system, config.target_component) \
             if config.target_system else None
         self.target_address = None
@@ -172,18 +298,102 @@ class Bridge:
         self.foreign_messages = 0
         self.statustext = ''
         self.last_ack = None
+        self.hover = HoverEstimator(adapter.hover, adapter.mapping.hover_throttle)
+        self.pitch = PitchAdapter(adapter.angle)
+        self.cross = CrossAxisHold(adapter.cross)
+        self.mapping_in_force = None   #: angle, rate or direct while driving
+        self.params_read = {}          #: autopilot parameter name -> value
+        self.param_changes = []        #: (bridge name, configured, autopilot's)
+        self.param_error = ''
+        self._params_wanted = autopilot.wanted(config.profile, self.values)
+        self._params_since = None
+        self._params_asked = None
+        self._params_applied = False
         self._arm = None               #: (want, started, last sent) of a pending request
         self._land_since = None
         self._land_sent = None
         self._release_until = None
-        self._yaw = 0.0
+        self._release_channels = ()
         self._yaw0 = None
-        self._attitude = None          #: (t, pitch, pitch_rate) ROS
+        self._drive_mode = None
+        self._curve = adapter.mapping
+        self.test_input = None         #: a ProbeInput while ``calibrate`` flies a test
+        self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
+        self.attitude = None           #: the last Attitude
+        self.position = None           #: the last Position
         self._rx = {}                  #: message type -> last receive time
         self._requested = {}           #: message id -> last request time
-        self._last_override = None
-        self._residual = (0.0, 0.0)   #: rounding errors carried to the next frame
+        self._residual = (0.0, 0.0, 0.0)   #: rounding errors carried to the next frame
         self.last_sent = Sent('none', (), 'not started')
+
+    def plane_pitch(self):
+        """
+        Return the pitch [rad, ROS] the controller sees: the tilt model (2) would need.
+
+        The autopilot's pitch less the calibrated ``hover_pitch`` (the pitch it reports
+        while its thrust points straight up) is the tilt of the thrust in the plane,
+        ROS sign (nose down positive).  Model (2) has no drag; the real vehicle needs
+        more tilt to keep moving (x'' = g tan(tilt) - horizontal_drag vx), so with
+        ``drag_compensation`` the controller sees the tilt that gives the same
+        acceleration without drag, atan(tan(tilt) - horizontal_drag vx / g), and the
+        bridge adds the difference back when it sends the pitch.
+        """
+        if self.attitude is None:
+            return 0.0
+        tilt = -(self.attitude.pitch - self.adapter.hover_pitch)
+        return tilt - self._drag_tilt(tilt)
+
+    def plane_pitch_rate(self):
+        """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the drag tilt's."""
+        if self.attitude is None:
+            return 0.0
+        rate = -self.attitude.pitch_rate
+        c = self.adapter.horizontal_drag
+        if not c:
+            return rate
+        # d/dt atan(c vx / g) ~ c x'' / g, and model (2) gives x'' = g tan(plane_pitch)
+        return rate - c * math.tan(max(-1.0, min(1.0, self.plane_pitch())))
+
+    def _drag_tilt(self, tilt):
+        """Return the part of ``tilt`` that only holds the drag of the motion in the plane."""
+        c = self.adapter.horizontal_drag
+        if not c or self.position is None:
+            return 0.0
+        p = self.position
+        yaw = self.plane_heading
+        vx = p.v_north * math.cos(yaw) + p.v_east * math.sin(yaw)
+        vx = max(-5.0, min(5.0, vx))
+        return tilt - math.atan(math.tan(tilt) - c * vx / GRAVITY)
+
+    @property
+    def plane_heading(self):
+        """Return the heading [rad] the flight plane is held along (the yaw at enable)."""
+        if self._yaw0 is not None:
+            return self._yaw0
+        return self.attitude.yaw if self.attitude is not None else 0.0
+
+    @property
+    def hover_seed(self):
+        """Return where the hover estimate starts: ``hover_seed``, or the curve's hover."""
+        return self.values['hover_seed'] or self.mapping.hover_throttle
+
+    @property
+    def mapping(self):
+        """Return the RC mapping in force (the autopilot's values once read)."""
+        return self.adapter.mapping
+
+    def reconfigure(self, values):
+        """Take new bridge parameters (the autopilot's values stay in force); ParamError."""
+        config, adapter, merged = configs_from_params(values)
+        if self.params_read:
+            merged, _ = autopilot.apply(config.profile, BRIDGE_PARAMS, merged, self.params_read)
+            config, adapter, merged = configs_from_params(merged)
+        self.config, self.adapter, self.values = config, adapter, validate(BRIDGE_PARAMS, values)
+        self.values_in_force = merged
+        self.hover.config = adapter.hover
+        self.cross.config = adapter.cross
+        if self.mapping_in_force is not None:
+            self.pitch.model = adapter.model(self.mapping_in_force)
 
     # ---------------------------------------------------------------- inputs
 
@@ -208,6 +418,17 @@ class Bridge:
         """Whether the last command is younger than ``command_timeout``."""
         return (self.command is not None
                 and now - self.command[0] <= self.config.command_timeout)
+
+    def telemetry_fresh(self, now):
+        """Whether ATTITUDE and LOCAL_POSITION_NED are younger than ``telemetry_timeout``."""
+        limit = self.config.telemetry_timeout
+        return (self.attitude is not None and self.position is not None
+                and now - self.attitude.t <= limit and now - self.position.t <= limit)
+
+    @property
+    def params_ready(self):
+        """Whether the autopilot's parameters are in force (or not wanted)."""
+        return self.config.autopilot_params == 'configured' or self._params_applied
 
     def poll(self, now):
         """Read what the link has received; return the new Pose/Imu samples, oldest first."""
@@ -243,26 +464,45 @@ class Bridge:
             self.last_heartbeat_rx = now
             self.armed = bool(msg.base_mode & ARMED_FLAG)
             self.custom_mode = msg.custom_mode
+            if self.state == 'driving' and self.custom_mode != self._drive_mode:
+                self._failsafe(f'mode changed to {mode_name(self.config.profile, msg.custom_mode)}'
+                               ' (not by the bridge): channels released to the pilot', now,
+                               release=True)
         elif kind == 'ATTITUDE':
-            if not all(map(math.isfinite, (msg.pitch, msg.pitchspeed, msg.yaw))):
+            values = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed)
+            if not all(map(math.isfinite, values)):
                 return None
-            self._yaw = msg.yaw
-            pitch, rate = -msg.pitch, -msg.pitchspeed
-            self._attitude = (now, pitch, rate)
-            return ImuSample(now, pitch, rate)
+            self.attitude = Attitude(now, *values)
+            return ImuSample(now, self.plane_pitch(), self.plane_pitch_rate())
         elif kind == 'LOCAL_POSITION_NED':
             values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
-            if self._attitude is None or not all(map(math.isfinite, values)):
+            if self.attitude is None or not all(map(math.isfinite, values)):
                 return None
-            yaw0 = self._yaw if self._yaw0 is None else self._yaw0
+            self.position = Position(now, *values)
+            yaw0 = self.attitude.yaw if self._yaw0 is None else self._yaw0
             x, z = plane_position(msg.x, msg.y, msg.z, yaw0)
             vx, vz = plane_position(msg.vx, msg.vy, msg.vz, yaw0)
-            return PoseSample(now, x, z, self._attitude[1], vx, vz)
+            if self.state == 'driving':
+                tilt = math.acos(max(-1.0, min(1.0, self._cos_tilt())))
+                self.hover.measure(now, z, vz, tilt)
+            return PoseSample(now, x, z, self.plane_pitch(), vx, vz)
+        elif kind == 'PARAM_VALUE':
+            self._param_value(msg)
+        elif kind == 'EXTENDED_SYS_STATE':
+            self.landed_state = msg.landed_state
         elif kind == 'STATUSTEXT':
             self.statustext = msg.text
         elif kind == 'COMMAND_ACK':
             self.last_ack = (msg.command, msg.result)
         return None
+
+    def _param_value(self, msg):
+        name = msg.param_id
+        if isinstance(name, bytes):
+            name = name.decode('ascii', errors='replace')
+        name = name.rstrip('\x00')
+        if name in self._params_wanted and math.isfinite(msg.param_value):
+            self.params_read[name] = float(msg.param_value)
 
     # -------------------------------------------------------------- requests
 
@@ -275,22 +515,98 @@ class Bridge:
             return True, 'already disabled'
         if self.enabled:
             return True, 'already enabled'
-        if not self.link_up(now):
-            return False, 'refused: no vehicle heartbeat (link down)'
-        if not self.armed:
-            return False, 'refused: the vehicle is not armed (call ~/arm first)'
-        if self._arm is not None:
-            return False, 'refused: an arm request is in progress'
-        if not self.command_fresh(now):
-            return False, 'refused: no fresh cmd_accel (is the controller running?)'
-        if self.mapping.pitch_mapping == 'rate' and not self._attitude_fresh(now):
-            return False, 'refused: the rate mapping needs ATTITUDE and none is fresh'
+        why = self._enable_refusal(now)
+        if why:
+            return False, f'refused: {why}'
+        meaning = stick_meaning(self.config.profile, self.custom_mode)
+        mapping = meaning if self.adapter.pitch_mapping == 'auto' else self.adapter.pitch_mapping
+        on_ground = (self.state == 'holding'
+                     or self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
+        att, pos = self.attitude, self.position
         self.enabled = True
         self.failsafe = None
-        self._yaw0 = self._yaw
+        self._yaw0 = att.yaw
+        self._drive_mode = self.custom_mode
+        self.mapping_in_force = mapping
+        self.pitch.model = self.adapter.model(mapping)
+        self.pitch.reset(self.plane_pitch(), self.plane_pitch_rate())
+        self.cross.reset(cross_plane(pos.north, pos.east, self._yaw0))
+        self._curve = self._curve_for(meaning)
+        self.hover.start(now, self.hover_seed, on_ground, -pos.down, -pos.v_down)
         self._land_since = self._release_until = None
+        self._residual = (0.0, 0.0, 0.0)
         self.state = 'driving'
-        return True, 'enabled'
+        name = mode_name(self.config.profile, self.custom_mode)
+        search = 'search from the ground' if on_ground else 'estimate'
+        return True, f'enabled: {mapping} mapping in {name}, hover {search} from ' \
+                     f'{self.hover_seed:.3f}'
+
+    def _enable_refusal(self, now):
+        if not self.link_up(now):
+            return 'no vehicle heartbeat (link down)'
+        if not self.armed:
+            return 'the vehicle is not armed (call ~/arm first)'
+        if self._arm is not None:
+            return 'an arm request is in progress'
+        if not self.command_fresh(now):
+            return 'no fresh cmd_accel (is the controller running?)'
+        if not self.telemetry_fresh(now):
+            return ('no fresh ATTITUDE and LOCAL_POSITION_NED (the autopilot needs a position '
+                    'estimate; SITL takes about 40 s after boot)')
+        if self.param_error:
+            return self.param_error
+        if not self.params_ready:
+            missing = [n for n in self._params_wanted if n not in self.params_read]
+            return (f'autopilot parameters not read yet ({len(missing)} missing: '
+                    f'{", ".join(missing[:4])}{"..." if len(missing) > 4 else ""})')
+        meaning = stick_meaning(self.config.profile, self.custom_mode)
+        name = mode_name(self.config.profile, self.custom_mode)
+        if meaning is None:
+            return (f'flight mode {name}: the bridge knows what the sticks mean only in '
+                    'STABILIZE (angle) and ACRO (rate)')
+        wanted = self.adapter.pitch_mapping
+        if wanted in (ANGLE, RATE) and wanted != meaning:
+            return (f'pitch_mapping {wanted} does not fit {name}, where the stick is '
+                    f'{"a lean angle" if meaning == ANGLE else "a body rate"}')
+        return ''
+
+    def _curve_for(self, meaning):
+        acro_mid = autopilot.acro_hover(self.params_read)
+        if meaning == RATE and acro_mid is not None and self.config.profile == 'ardupilot':
+            return rc_mapping.RcMapping(self.mapping.throttle, self.mapping.pitch,
+                                        self.mapping.roll, acro_mid, self.mapping.throttle_curve)
+        return self.mapping
+
+    def set_test_input(self, test_input):
+        """
+        Fly a step test (``calibrate``): a ProbeInput in place of the adapter, or None.
+
+        Only while driving, with every watchdog and failsafe as before; a failsafe
+        ends it.  While a pitch stick is injected the reference pitch follows the
+        measured one, so the adapter takes over smoothly afterwards.
+        """
+        if test_input is not None and self.state != 'driving':
+            return False
+        self.test_input = test_input
+        return True
+
+    def request_mode(self, name, now):
+        """
+        Ask the autopilot for a flight mode (ArduCopter: STABILIZE or ACRO) while not driving.
+
+        For a bench or SITL: on a real vehicle the pilot's mode switch decides.  Returns
+        (ok, message); the heartbeat shows when the mode is in force.
+        """
+        modes = {'STABILIZE': COPTER_STABILIZE, 'ACRO': COPTER_ACRO}
+        if self.config.profile != 'ardupilot' or name.upper() not in modes:
+            return False, f'refused: mode {name!r} (the bridge asks only for STABILIZE or ACRO)'
+        if not self.link_up(now):
+            return False, 'refused: no vehicle heartbeat (link down)'
+        if self.enabled:
+            return False, 'refused: disable first'
+        self._command_long(mavlink.MAV_CMD_DO_SET_MODE,
+                           mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes[name.upper()])
+        return True, f'{name.upper()} requested'
 
     def request_arm(self, on, now):
         """Arm (throttle held at minimum) or disarm; return (ok, message)."""
@@ -312,7 +628,7 @@ class Bridge:
     # ------------------------------------------------------------------ tick
 
     def tick(self, now):
-        """Run one period: heartbeat, stream requests, watchdogs, one override frame."""
+        """Run one period: heartbeat, stream and parameter requests, watchdogs, one frame."""
         if self.last_heartbeat_tx is None or now - self.last_heartbeat_tx >= 1.0:
             self.link.send(mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
@@ -321,6 +637,7 @@ class Bridge:
         up = self.link_up(now)
         if up:
             self._request_streams(now)
+            self._request_params(now)
         if self.enabled:
             if not up:
                 self._failsafe('link lost: no heartbeat for '
@@ -328,8 +645,9 @@ class Bridge:
             elif not self.command_fresh(now):
                 age = self._age(now, self.command[0] if self.command else None)
                 self._failsafe(f'cmd_accel stale ({age:.2f} s)', now)
-            elif self.mapping.pitch_mapping == 'rate' and not self._attitude_fresh(now):
-                self._failsafe('ATTITUDE stale (rate mapping)', now)
+            elif not self.telemetry_fresh(now):
+                self._failsafe('telemetry stale (ATTITUDE or LOCAL_POSITION_NED older than '
+                               f'{self.config.telemetry_timeout:g} s)', now)
         if self._arm is not None and up:
             self._tick_arm(now)
         sent = self._output(now, up)
@@ -353,16 +671,27 @@ class Bridge:
     def _age(now, t):
         return math.inf if t is None else now - t
 
-    def _attitude_fresh(self, now):
-        return self._attitude is not None and now - self._attitude[0] <= 0.5
+    def _cos_tilt(self):
+        att = self.attitude
+        return math.cos(att.pitch) * math.cos(att.roll) if att is not None else 1.0
 
-    def _failsafe(self, reason, now):
+    def _driven_channels(self):
+        m = self.mapping
+        if self.adapter.cross.enabled:
+            return m.channels
+        return m.channels[:2]
+
+    def _failsafe(self, reason, now, release=False):
         was_driving = self.state in ('driving', 'holding', 'arming')
         self.enabled = False
+        self.test_input = None
         self.failsafe = reason
+        self.hover.stop()
+        self.mapping_in_force = None
         if not was_driving:
             return
-        if self.config.failsafe_action == 'land' and self.armed:
+        self._release_channels = self._driven_channels()
+        if self.config.failsafe_action == 'land' and self.armed and not release:
             self.state = 'landing'
             self._land_since = now
             self._land_sent = None
@@ -375,7 +704,9 @@ class Bridge:
         for msg_id, name, rate in ((mavlink.MAVLINK_MSG_ID_ATTITUDE, 'ATTITUDE',
                                     cfg.attitude_rate_hz),
                                    (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                                    'LOCAL_POSITION_NED', cfg.position_rate_hz)):
+                                    'LOCAL_POSITION_NED', cfg.position_rate_hz),
+                                   (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                                    'EXTENDED_SYS_STATE', 2.0)):
             seen = self._rx.get(name)
             if seen is not None and now - seen <= max(0.5, 5.0 / rate):
                 continue
@@ -384,6 +715,39 @@ class Bridge:
                 continue
             self._requested[msg_id] = now
             self._command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1.0e6 / rate)
+
+    def _request_params(self, now):
+        if self.config.autopilot_params != 'read' or self._params_applied or self.param_error:
+            return
+        missing = [n for n in self._params_wanted if n not in self.params_read]
+        if not missing:
+            try:
+                merged, self.param_changes = autopilot.apply(
+                    self.config.profile, BRIDGE_PARAMS, self.values, self.params_read)
+                _, adapter, _ = configs_from_params(merged)
+            except (ParamError, ValueError) as error:
+                self.param_error = str(error)
+                return
+            self.adapter = adapter
+            self.values_in_force = merged
+            self.hover.seed = self.values['hover_seed'] or adapter.mapping.hover_throttle
+            self.hover.config = adapter.hover
+            self.cross.config = adapter.cross
+            self._params_applied = True
+            return
+        if self._params_since is None:
+            self._params_since = now
+        if now - self._params_since > self.config.param_timeout:
+            self.param_error = (f'the autopilot did not send {", ".join(missing)} within '
+                                f'{self.config.param_timeout:g} s (autopilot_params: '
+                                'configured uses the params file instead)')
+            return
+        if self._params_asked is not None and now - self._params_asked < PARAM_RETRY:
+            return
+        self._params_asked = now
+        for name in missing:
+            self.link.send(mavlink.MAVLink_param_request_read_message(
+                self.target[0], self.target[1], name.encode('ascii'), -1))
 
     def _command_long(self, command, *params):
         p = list(params) + [0.0] * (7 - len(params))
@@ -403,6 +767,7 @@ class Bridge:
                              f'{self.config.arm_timeout:g} s ({self.statustext or "no reason"})')
             if want:
                 self.state = 'releasing'
+                self._release_channels = self._driven_channels()
                 self._release_until = now + self.config.release_duration
             return
         settle = ARM_SETTLE if want else 0.0   # let throttle-min overrides arrive first
@@ -410,33 +775,69 @@ class Bridge:
             self._command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if want else 0.0)
             self._arm = (want, started, now)
 
-    def _throttle_min_sticks(self):
-        return rc_mapping.Sticks(0.0, 0.0)
+    def _hover_sticks(self, now):
+        out = self.hover.hover(now)
+        return rc_mapping.Sticks(rc_mapping.throttle_for_output(self._curve, out), 0.0, 0.0)
 
-    def _hover_sticks(self):
-        return rc_mapping.Sticks(rc_mapping.encode(self.mapping, 1.0, 0.0).throttle, 0.0)
-
-    def _command_sticks(self):
+    def _command_sticks(self, now):
+        """Turn u1, u2 of model (2) into the sticks of this autopilot (the adapter)."""
         _, u1, u2 = self.command
-        rate = self._attitude[2] if self._attitude is not None else 0.0
-        return rc_mapping.encode(self.mapping, u1, u2, rate)
+        att, pos = self.attitude, self.position
+        dt = 1.0 / self.config.rate_hz
+        airborne = self.hover.airborne
+        test = self.test_input
+        if test is not None and test.pitch_stick is not None:
+            pitch = max(-1.0, min(1.0, test.pitch_stick))
+            self.pitch.reset(self.plane_pitch(), self.plane_pitch_rate())
+        elif airborne:
+            tilt = -(att.pitch - self.adapter.hover_pitch)
+            offset = self._drag_tilt(tilt)
+            offset_rate = self.adapter.horizontal_drag * math.tan(self.pitch.theta)
+            pitch = self.pitch.step(dt, u2, self.plane_pitch(), offset, offset_rate)
+        else:
+            pitch = self.pitch.hold(self.plane_pitch(), self.plane_pitch_rate())
+            self.cross.reset(cross_plane(pos.north, pos.east, self._yaw0))
+        roll = 0.0
+        if self.adapter.cross.enabled and airborne:
+            c, s = math.cos(self._yaw0), math.sin(self._yaw0)
+            y = -pos.north * s + pos.east * c
+            vy = -pos.v_north * s + pos.v_east * c
+            angle = self.cross.step(y, vy)
+            roll = hold_stick(self.adapter.roll_model(self.mapping_in_force), angle, att.roll) \
+                if self.mapping_in_force != DIRECT else 0.0
+        cos_tilt = self._cos_tilt()
+        boost = self.adapter.angle_boost and self.mapping_in_force == ANGLE
+        thrust = self.hover.thrust(now, u1, -pos.v_down)
+        if test is not None and test.thrust_scale is not None:
+            thrust *= test.thrust_scale
+        out = thrust * self.hover.hover(now) * (cos_tilt if boost else 1.0)
+        out = min(max(out, 0.0), 1.0)
+        self.hover.command(now, out if boost else out * cos_tilt)
+        return rc_mapping.Sticks(rc_mapping.throttle_for_output(self._curve, out), pitch,
+                                 max(-1.0, min(1.0, roll)))
 
     def _send_sticks(self, sticks, reason):
-        if self.config.profile == 'px4':
-            x, z = rc_mapping.to_manual_control(sticks)
-            self.link.send(mavlink.MAVLink_manual_control_message(
-                self.target[0], x, 0, z, 0, 0))
-            return Sent('manual', (x, 0, z, 0), reason)
         m = self.mapping
-        exact_throttle, exact_pitch = rc_mapping.to_pwm(m, sticks, exact=True)
-        r_throttle, r_pitch = self._residual
-        throttle, r_throttle = rc_mapping.quantize(m.throttle, exact_throttle, r_throttle)
-        pitch, r_pitch = rc_mapping.quantize(m.pitch, exact_pitch, r_pitch)
-        self._residual = (r_throttle, r_pitch)
-        values = override_frame({self.mapping.throttle.number: throttle,
-                                 self.mapping.pitch.number: pitch})
+        if self.config.profile == 'px4':
+            x, y, z = rc_mapping.to_manual_control(sticks)
+            if not self.adapter.cross.enabled:
+                y = 0
+            self.link.send(mavlink.MAVLink_manual_control_message(
+                self.target[0], x, y, z, 0, 0))
+            return Sent('manual', (x, y, z, 0), reason)
+        r_throttle, r_pitch, r_roll = self._residual
+        throttle, r_throttle = rc_mapping.quantize(
+            m.throttle, rc_mapping.throttle_pwm(m.throttle, sticks.throttle, exact=True),
+            r_throttle)
+        pitch, r_pitch = rc_mapping.quantize_centred(m.pitch, sticks.pitch, r_pitch)
+        roll, r_roll = rc_mapping.quantize_centred(m.roll, sticks.roll, r_roll)
+        self._residual = (r_throttle, r_pitch, r_roll)
+        pwm = (throttle, pitch, roll)
+        driven = {m.throttle.number: pwm[0], m.pitch.number: pwm[1]}
+        if self.adapter.cross.enabled:
+            driven[m.roll.number] = pwm[2]
+        values = override_frame(driven)
         self._send_override(values)
-        self._last_override = values
         return Sent('override', values, reason)
 
     def _send_override(self, values):
@@ -448,7 +849,7 @@ class Bridge:
             return Sent('none', (), 'no vehicle')
         if self.config.profile == 'px4':
             return Sent('none', (), 'released (MANUAL_CONTROL stopped)')
-        values = release_frame((self.mapping.throttle.number, self.mapping.pitch.number))
+        values = release_frame(self._release_channels or self._driven_channels())
         self._send_override(values)
         return Sent('release', values, 'released')
 
@@ -469,12 +870,13 @@ class Bridge:
             return Sent('none', (), 'no vehicle yet')
         state = self.state
         if state == 'driving':
-            return self._send_sticks(self._command_sticks(), 'driving')
+            return self._send_sticks(self._command_sticks(now), 'driving')
         if state in ('arming', 'holding'):
             if not up:
                 self._failsafe('link lost while armed and holding', now)
                 return self._output(now, up)
-            return self._send_sticks(self._throttle_min_sticks(), state + ': throttle at minimum')
+            return self._send_sticks(rc_mapping.Sticks(0.0, 0.0, 0.0),
+                                     state + ': throttle at minimum')
         if state == 'landing':
             if self._landed_mode() or not self.armed or not up \
                     or now - self._land_since > 3.0:
@@ -484,7 +886,8 @@ class Bridge:
             if self._land_sent is None or now - self._land_sent >= 0.25:
                 self._send_land()
                 self._land_sent = now
-            return self._send_sticks(self._hover_sticks(), 'landing: LAND requested, hover held')
+            return self._send_sticks(self._hover_sticks(now),
+                                     'landing: LAND requested, hover held')
         if state == 'releasing':
             if now > self._release_until:
                 self.state = 'idle'
@@ -494,22 +897,34 @@ class Bridge:
 
     def status(self, now):
         """Return the state as a flat dict for /diagnostics."""
-        mode = self.custom_mode
-        return {
+        status = {
             'link': 'up' if self.link_up(now) else 'down',
             'target_system': self.target[0] if self.target else 0,
             'heartbeat_age': self._age(now, self.last_heartbeat_rx),
             'armed': self.armed,
-            'mode': COPTER_MODES.get(mode, str(mode)) if self.config.profile == 'ardupilot'
-            else str(mode),
+            'mode': mode_name(self.config.profile, self.custom_mode),
             'enabled': self.enabled,
             'override': self.state,
             'failsafe': self.failsafe or '',
             'failsafe_action': self.config.failsafe_action,
             'command_age': self._age(now, self.command[0] if self.command else None),
+            'telemetry_age': self._age(now, min(self.attitude.t, self.position.t)
+                                       if self.attitude and self.position else None),
+            'pitch_mapping': self.mapping_in_force or self.adapter.pitch_mapping,
+            'pitch_reference': self.pitch.theta,
+            'pitch_reference_limited': self.pitch.limited,
+            'out_of_plane_roll': self.cross.angle,
+            'autopilot_params': ('configured' if self.config.autopilot_params == 'configured'
+                                 else 'in force' if self._params_applied
+                                 else self.param_error or
+                                 f'{len(self.params_read)}/{len(self._params_wanted)} read'),
+            'autopilot_param_changes': ', '.join(f'{n} {a!r}->{b!r}'
+                                                 for n, a, b in self.param_changes),
             'rejected_commands': self.rejected_commands,
             'foreign_messages': self.foreign_messages,
             'bad_frames': getattr(self.link, 'bad_frames', 0),
             'statustext': self.statustext,
             'last_sent': self.last_sent.kind,
         }
+        status.update(self.hover.status(now))
+        return status

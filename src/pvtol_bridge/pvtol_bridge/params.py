@@ -15,10 +15,17 @@
 """
 The bridge's parameters: defaults, ranges and meaning, in one place.
 
-``RC_MAPPING_PARAMS`` describe the autopilot's RC setup and the stick mappings of
-``rc_mapping``; the bridge and the MAVLink vehicle simulator both read them (so the
-simulated autopilot decodes what the bridge encodes).  Defaults are ArduCopter's
-(RCn_MIN 1100, TRIM 1500, MAX 1900, dead zones 30/20 us, MOT_THST_HOVER 0.35).
+Four groups:
+
+- ``RC_MAPPING_PARAMS``: the autopilot's RC setup and throttle curve (``rc_mapping``).
+  Defaults are ArduCopter's firmware defaults (RCn_MIN 1100, TRIM 1500, MAX 1900, dead
+  zones 30/20 us, MOT_THST_HOVER 0.35).  With ``autopilot_params: read`` (the default)
+  the bridge reads these from the autopilot at connect and uses the autopilot's values,
+  since the mapping must invert what the firmware really does.
+- ``ATTITUDE_PARAMS``: the attitude-loop inversion (``attitude``): what the pitch stick
+  means in the flight mode, and the calibrated lead of the autopilot's loop.
+- ``HOVER_PARAMS``: the hover-thrust estimate (``hover``).
+- ``CROSS_AXIS_PARAMS``: the out-of-plane hold (``crossaxis``), outside the paper.
 
 Safety-relevant defaults: ``failsafe_action`` is ``land``.  When overrides stop,
 ArduPilot holds the last values for RC_OVERRIDE_TIME and then hands the channels back
@@ -36,35 +43,111 @@ NODE_NAME = 'pvtol_bridge'
 
 PROFILES = ('ardupilot', 'px4')
 THROTTLE_CURVES = ('ardupilot', 'px4', 'linear')
-PITCH_MAPPINGS = ('direct', 'rate')
+PITCH_MAPPINGS = ('auto', 'angle', 'rate', 'direct')
 FAILSAFE_ACTIONS = ('land', 'release')
+AUTOPILOT_PARAMS = ('read', 'configured')
+
+
+def _centred(name, number, rcmap):
+    return (
+        ParamSpec(f'{name}_channel', number, f'RC channel of the {name} ({rcmap})', 1, 18,
+                  read_only=True),
+        ParamSpec(f'{name}_min', 1100, f'{name} PWM minimum (RCn_MIN) [us]', 800, 2200),
+        ParamSpec(f'{name}_trim', 1500, f'{name} PWM at center (RCn_TRIM) [us]', 800, 2200),
+        ParamSpec(f'{name}_max', 1900, f'{name} PWM maximum (RCn_MAX) [us]', 800, 2200),
+        ParamSpec(f'{name}_dead_zone', 20, f'{name} dead zone around trim (RCn_DZ) [us]',
+                  0, 400),
+        ParamSpec(f'{name}_reversed', False, f'{name} channel reversed (RCn_REVERSED)'),
+    )
+
 
 RC_MAPPING_PARAMS = (
     ParamSpec('throttle_channel', 3, 'RC channel of the throttle (RCMAP_THROTTLE)', 1, 18,
               read_only=True),
-    ParamSpec('pitch_channel', 2, 'RC channel of the pitch (RCMAP_PITCH)', 1, 18,
-              read_only=True),
-    ParamSpec('throttle_min', 1100, 'throttle PWM at stick down (RC3_MIN) [us]', 800, 2200),
-    ParamSpec('throttle_max', 1900, 'throttle PWM at stick up (RC3_MAX) [us]', 800, 2200),
-    ParamSpec('throttle_dead_zone', 30, 'throttle dead zone above min (RC3_DZ) [us]', 0, 400),
-    ParamSpec('throttle_reversed', False, 'throttle channel reversed (RC3_REVERSED)'),
-    ParamSpec('pitch_min', 1100, 'pitch PWM minimum (RC2_MIN) [us]', 800, 2200),
-    ParamSpec('pitch_trim', 1500, 'pitch PWM at center (RC2_TRIM) [us]', 800, 2200),
-    ParamSpec('pitch_max', 1900, 'pitch PWM maximum (RC2_MAX) [us]', 800, 2200),
-    ParamSpec('pitch_dead_zone', 20, 'pitch dead zone around trim (RC2_DZ) [us]', 0, 400),
-    ParamSpec('pitch_reversed', False, 'pitch channel reversed (RC2_REVERSED)'),
+    ParamSpec('throttle_min', 1100, 'throttle PWM at stick down (RCn_MIN) [us]', 800, 2200),
+    ParamSpec('throttle_max', 1900, 'throttle PWM at stick up (RCn_MAX) [us]', 800, 2200),
+    ParamSpec('throttle_dead_zone', 30, 'throttle dead zone above min (RCn_DZ) [us]', 0, 400),
+    ParamSpec('throttle_reversed', False, 'throttle channel reversed (RCn_REVERSED)'),
+) + _centred('pitch', 2, 'RCMAP_PITCH') + _centred('roll', 1, 'RCMAP_ROLL') + (
     ParamSpec('hover_throttle', 0.35,
-              'throttle output that hovers (MOT_THST_HOVER / MPC_THR_HOVER), 0..1', 0.05, 0.95),
+              "the autopilot's hover parameter (MOT_THST_HOVER / MPC_THR_HOVER), 0..1: the "
+              "throttle curve's mid stick, and the seed of the hover estimate", 0.05, 0.95),
     ParamSpec('throttle_curve', 'ardupilot', "the autopilot's stick-to-throttle curve",
               choices=THROTTLE_CURVES),
-    ParamSpec('pitch_mapping', 'direct',
-              "u2 to pitch stick: direct (the paper's: stick = u2 / pitch_accel_max) or rate "
-              '(ACRO: stick = rate setpoint q + tau u2)', choices=PITCH_MAPPINGS),
+)
+
+ATTITUDE_PARAMS = (
+    ParamSpec('pitch_mapping', 'auto',
+              'what the pitch stick means: angle (STABILIZE: a lean angle), rate (ACRO: a '
+              'body rate), auto (angle in STABILIZE, rate in ACRO; refused in other modes) '
+              "or direct (the paper's: stick = u2 / pitch_accel_max)", choices=PITCH_MAPPINGS),
+    ParamSpec('angle_max', math.radians(30.0),
+              'lean angle at full stick (ANGLE_MAX; PX4 MPC_MAN_TILT_MAX) [rad]',
+              math.radians(5.0), math.radians(80.0)),
+    ParamSpec('angle_lead1', 0.2, 'angle mapping: lead of the attitude loop, tau1 + tau2 '
+              '(calibrated) [s]', 0.0, 2.0),
+    ParamSpec('angle_lead2', 0.01, 'angle mapping: tau1 tau2 of the attitude loop '
+              '(calibrated) [s^2]', 0.0, 1.0),
+    ParamSpec('angle_boost', True,
+              'the autopilot divides the throttle by cos(tilt) in angle mode (ATC_ANGLE_BOOST)'),
+    ParamSpec('rate_max', math.radians(360.0),
+              'rate mapping: body rate at full stick (ACRO_RP_RATE) [rad/s]', 0.05, 20.0),
+    ParamSpec('rate_expo', 0.3, 'rate mapping: stick expo (ACRO_RP_EXPO)', -0.5, 0.94),
+    ParamSpec('level_gain', 1.0, "rate mapping: the ACRO trainer's levelling "
+              '(ACRO_BAL_PITCH; 0 with ACRO_TRAINER 0) [1/s]', 0.0, 10.0),
+    ParamSpec('rate_lead', 0.05, 'rate mapping: lag of the attitude behind its target '
+              '(calibrated) [s]', 0.0, 1.0),
+    ParamSpec('hover_pitch', 0.0, "the autopilot's pitch while it hovers still, its thrust "
+              'straight up (MAVLink sign, nose up positive; calibrated) [rad]',
+              math.radians(-10.0), math.radians(10.0)),
+    ParamSpec('hover_roll', 0.0, "the autopilot's roll while it hovers still, its thrust "
+              'straight up (right wing down positive; calibrated) [rad]', math.radians(-10.0),
+              math.radians(10.0)),
     ParamSpec('pitch_accel_max', 1.0, 'direct mapping: u2 at full stick [rad/s^2]', 0.01, 100.0),
-    ParamSpec('pitch_rate_max', math.radians(30.0),
-              'rate mapping: pitch rate at full stick (ACRO_RP_RATE) [rad/s]', 0.01, 20.0),
-    ParamSpec('pitch_rate_tau', 0.05, "rate mapping: time constant of the autopilot's rate "
-              'loop [s]', 0.001, 1.0),
+    ParamSpec('pitch_limit', math.radians(15.0),
+              'bound of the reference pitch the bridge steers to [rad]', math.radians(1.0),
+              math.radians(45.0)),
+    ParamSpec('pitch_sync_time', 2.0,
+              'the reference pitch drifts to the measured one with this time constant; 0: '
+              'never [s]', 0.0, 60.0),
+)
+
+HOVER_PARAMS = (
+    ParamSpec('hover_estimation', True,
+              'estimate the hover throttle online (off: trust hover_throttle, as the paper '
+              'assumes)'),
+    ParamSpec('hover_seed', 0.0,
+              'where the hover estimate starts (a calibrated hover throttle output); 0: the '
+              "autopilot's hover parameter (hover_throttle)", 0.0, 0.95),
+    ParamSpec('hover_range', 0.4,
+              'the estimate stays within hover_throttle * (1 -+ this)', 0.05, 0.9),
+    ParamSpec('hover_search_start', 0.75,
+              'take-off search from the ground starts at this fraction of hover_throttle',
+              0.3, 1.0),
+    ParamSpec('hover_search_rate', 0.04,
+              'and rises by this fraction of hover_throttle per second until lift-off [1/s]',
+              0.005, 0.5),
+    ParamSpec('hover_drift', 0.005,
+              'random walk of the hover estimate, relative [1/sqrt(s)]', 0.0001, 1.0),
+    ParamSpec('thrust_delay', 0.05, 'from the throttle sent to the thrust [s]', 0.0, 0.5),
+    ParamSpec('vertical_drag', 0.3, "the rotors' drag on the climb rate (a quad's: 0.3 or so; "
+              'calibrated) [1/s]', 0.0, 5.0),
+    ParamSpec('horizontal_drag', 0.3, 'the drag on the motion along the plane (calibrated) '
+              '[1/s]', 0.0, 5.0),
+    ParamSpec('drag_compensation', True,
+              'present model (2), which has no drag: thrust for the climb drag, tilt for the '
+              'drag along the plane (the controller sees the tilt model (2) needs)'),
+)
+
+CROSS_AXIS_PARAMS = (
+    ParamSpec('out_of_plane_hold', True,
+              'hold the axis across the flight plane with the roll channel (outside the '
+              'paper); off leaves roll to the radio'),
+    ParamSpec('out_of_plane_kp', 0.3, 'out-of-plane hold: position gain [1/s^2]', 0.01, 5.0),
+    ParamSpec('out_of_plane_kd', 1.0, 'out-of-plane hold: velocity gain [1/s]', 0.01, 10.0),
+    ParamSpec('out_of_plane_max_angle', math.radians(5.0),
+              'out-of-plane hold: largest roll it asks [rad]', math.radians(0.5),
+              math.radians(20.0)),
 )
 
 BRIDGE_PARAMS = (
@@ -90,6 +173,9 @@ BRIDGE_PARAMS = (
               'cmd_accel older than this is stale: failsafe_action [s]', 0.02, 5.0),
     ParamSpec('link_timeout', 2.5,
               'no vehicle heartbeat for this long is link loss: failsafe_action [s]', 0.5, 30.0),
+    ParamSpec('telemetry_timeout', 0.5,
+              'ATTITUDE or LOCAL_POSITION_NED older than this while driving: failsafe_action '
+              '[s]', 0.05, 5.0),
     ParamSpec('failsafe_action', 'land',
               'on disable/stale/link loss/shutdown: land (request LAND mode, then release) or '
               'release (hand the channels back to the RC receiver; only with a pilot on the '
@@ -101,10 +187,17 @@ BRIDGE_PARAMS = (
               1.0, 400.0),
     ParamSpec('position_rate_hz', 50.0,
               'LOCAL_POSITION_NED rate requested (SET_MESSAGE_INTERVAL) [Hz]', 1.0, 400.0),
+    ParamSpec('autopilot_params', 'read',
+              'read: read the RC setup, hover, ANGLE_MAX and ACRO parameters from the '
+              'autopilot at connect and use its values (enable waits for them); configured: '
+              'use the values of the params file only', read_only=True,
+              choices=AUTOPILOT_PARAMS),
+    ParamSpec('param_timeout', 10.0, 'give up reading the autopilot parameters after this '
+              'long: enable is refused, saying which are missing [s]', 1.0, 120.0),
     ParamSpec('signing_key_file', '',
               'MAVLink 2 signing key file (64 hex digits or a passphrase); empty: off',
               read_only=True),
     ParamSpec('signing_key_env', '',
               'name of an environment variable holding the signing key; empty: off',
               read_only=True),
-) + RC_MAPPING_PARAMS
+) + RC_MAPPING_PARAMS + ATTITUDE_PARAMS + HOVER_PARAMS + CROSS_AXIS_PARAMS

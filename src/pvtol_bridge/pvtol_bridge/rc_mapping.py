@@ -13,56 +13,49 @@
 # limitations under the License.
 
 """
-The one place where the paper's commands meet the autopilot's sticks and PWM.
+The one place where the bridge's sticks meet the autopilot's PWM and throttle curve.
 
-Used both ways: the bridge encodes (u1, u2) into RC PWM (or PX4 MANUAL_CONTROL), and
-the MAVLink vehicle simulator decodes the PWM back with the same formulas, as the
-autopilot would.  Pure: numbers in, numbers out.
+What an autopilot does with RC input, written from its source, so the bridge can
+invert it (pure: numbers in, numbers out).  The attitude meaning of the pitch and
+roll sticks (lean angle, rate) is ``attitude``'s; the thrust the throttle output
+gives is ``hover``'s to estimate.  The MAVLink vehicle simulator does not use this
+module: it models the autopilot on its own (``pvtol_sim.ardupilot``), so a test
+between the two can disagree.
 
-Sticks.  ``throttle`` is in [0, 1] (0 = stick down); ``pitch`` is in [-1, 1] with
-ArduPilot's sign: positive is PWM above trim, i.e. *nose up*.  ROS pitch is nose-down
-positive (pvtol_control.frames), so a positive ROS pitch command is a negative stick.
+Sticks.  ``throttle`` is in [0, 1] (0 = stick down): ArduPilot's ``control_in`` / 1000.
+``pitch`` and ``roll`` are in [-1, 1] with ArduPilot's sign: positive is PWM above
+trim, i.e. pitch *nose up* and roll *right wing down*.  ROS pitch is nose-down positive
+(pvtol_control.frames), so a positive ROS pitch command is a negative stick.
 
-PWM (ArduPilot RC_Channel).  A throttle channel reads
-``(pwm - (min + dz)) / (max - (min + dz))`` (0 at or below min + dz); a pitch channel
-reads ``(pwm - (trim + dz)) / (max - (trim + dz))`` above trim + dz,
-``(pwm - (trim - dz)) / (trim - dz - min)`` below trim - dz, and 0 in the dead zone;
-reversal mirrors the reading.  The encoder compensates the dead band: any non-zero
-stick is placed just outside it, so the mapping stays linear through the dead zone.
-PWM is always rounded and clamped to the configured [min, max].
+PWM (ArduPilot RC_Channel.cpp).  A throttle channel reads
+``control_in = int(1000 (pwm - (min + dz)) / (max - (min + dz)))`` (``pwm_to_range_dz``,
+truncated to an integer); a centred channel reads ``norm_input_dz``:
+``(pwm - (trim + dz)) / (max - (trim + dz))`` above trim + dz,
+``(pwm - (trim - dz)) / (trim - dz - min)`` below trim - dz, 0 in the dead zone;
+reversal mirrors the reading.  The encoder compensates the dead band (any non-zero
+stick is placed just outside it) and the truncation (it aims at the middle of a
+``control_in`` count), and PWM is always clamped to the configured [min, max].
 
-Throttle (u1 = thrust / weight).  The autopilot's thrust output is assumed linear in
-the throttle it commands (ArduPilot linearizes thrust with MOT_THST_EXPO), with hover
-at ``hover_throttle`` (MOT_THST_HOVER, MPC_THR_HOVER): thrust output = u1 * hover.
-The stick reaches that output through the autopilot's throttle curve:
+Throttle curve (stick -> throttle output in [0, 1]), ``throttle_curve``:
 
-- ``ardupilot`` (Copter STABILIZE/ACRO, ``Mode::get_pilot_desired_throttle``):
-  out = s (1 - e) + e s^3 with e = clamp(-(hover - 0.5) / 0.375, -0.5, 1), so mid
-  stick gives hover;
-- ``px4`` (STABILIZED): piecewise linear through (0, 0), (0.5, hover), (1, 1);
-- ``linear``: out = s.
+- ``ardupilot`` (Copter ``Mode::get_pilot_desired_throttle``): the stick is first
+  normalized about the channel's mid-stick ``get_control_mid()`` (484 of 1000 for RC3
+  1000-2000, dead zone 30) to ``t`` in [0, 1] with 0.5 at mid stick, then
+  ``out = t (1 - e) + e t^3`` with ``e = clamp(-(hover - 0.5) / 0.375, -0.5, 1)`` and
+  ``hover`` = MOT_THST_HOVER (ACRO_THR_MID in ACRO when it is set);
+- ``px4`` (STABILIZED, MPC_THR_CURVE default): piecewise linear through (0, 0),
+  (0.5, hover), (1, 1) with ``hover`` = MPC_THR_HOVER;
+- ``linear``: out = stick.
 
-Pitch (u2 = pitch angular acceleration [rad/s^2], ROS sign).  ``pitch_mapping``:
-
-- ``direct``: the paper's mapping.  The stick is proportional to u2, full stick being
-  ``pitch_accel_max``.  It assumes the vehicle turns pitch stick into pitch moment (the
-  paper's Draganfly: radio into the motor mixer, on-board gyros damping).  No ArduCopter
-  mode does exactly that: in STABILIZE the stick is a lean-angle setpoint
-  (full stick = ANGLE_MAX), so there u2 becomes an angle command of
-  -u2 / pitch_accel_max * ANGLE_MAX.
-- ``rate``: for ACRO, where the stick is a body-rate setpoint (full stick =
-  ``pitch_rate_max`` = ACRO_RP_RATE).  The bridge sends q_sp = q + tau u2 with the
-  measured pitch rate q; a rate loop that behaves like q' = (q_sp - q) / tau then
-  delivers q' = u2.  It assumes that first-order rate loop with time constant
-  ``pitch_rate_tau``; calibrate tau (and lower ACRO_RP_RATE, so a PWM step is a small
-  rate step).
+MOT_THST_HOVER here is only the curve's shape: in manual-throttle modes ArduCopter
+never learns it, so the throttle that really hovers is another number (``hover``).
 """
 
 from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from pvtol_bridge.params import PITCH_MAPPINGS, RC_MAPPING_PARAMS, THROTTLE_CURVES
+from pvtol_bridge.params import RC_MAPPING_PARAMS, THROTTLE_CURVES
 from pvtol_control.paramspec import defaults
 
 #: Default values come from the parameter table, their one place (ArduCopter's).
@@ -92,67 +85,68 @@ class Channel:
             raise ValueError(f'{name}: dead zone {self.dead_zone} is negative')
 
 
+def _channel(p, name, number):
+    trim = p[f'{name}_min'] if name == 'throttle' else p[f'{name}_trim']
+    return Channel(number, p[f'{name}_min'], trim, p[f'{name}_max'], p[f'{name}_dead_zone'],
+                   p[f'{name}_reversed'])
+
+
 @dataclass(frozen=True)
 class RcMapping:
-    """Everything the encoder and decoder need (defaults: ArduCopter's)."""
+    """The autopilot's RC setup and throttle curve (defaults: ArduCopter's)."""
 
-    throttle: Channel = Channel(_D['throttle_channel'], _D['throttle_min'], _D['throttle_min'],
-                                _D['throttle_max'], _D['throttle_dead_zone'],
-                                _D['throttle_reversed'])
-    pitch: Channel = Channel(_D['pitch_channel'], _D['pitch_min'], _D['pitch_trim'],
-                             _D['pitch_max'], _D['pitch_dead_zone'], _D['pitch_reversed'])
+    throttle: Channel = _channel(_D, 'throttle', _D['throttle_channel'])
+    pitch: Channel = _channel(_D, 'pitch', _D['pitch_channel'])
+    roll: Channel = _channel(_D, 'roll', _D['roll_channel'])
     hover_throttle: float = _D['hover_throttle']
     throttle_curve: str = _D['throttle_curve']
-    pitch_mapping: str = _D['pitch_mapping']
-    pitch_accel_max: float = _D['pitch_accel_max']
-    pitch_rate_max: float = _D['pitch_rate_max']
-    pitch_rate_tau: float = _D['pitch_rate_tau']
 
     def __post_init__(self):
         """Refuse inconsistent settings with a reason (ValueError)."""
         self.throttle.check('throttle')
         self.pitch.check('pitch')
-        if self.throttle.number == self.pitch.number:
-            raise ValueError(f'throttle and pitch share channel {self.pitch.number}')
+        self.roll.check('roll')
+        numbers = (self.throttle.number, self.pitch.number, self.roll.number)
+        if len(set(numbers)) != 3:
+            raise ValueError(f'throttle, pitch and roll must be three channels, got {numbers}')
         t = self.throttle
         if t.low + t.dead_zone >= t.high:
             raise ValueError('throttle: the dead zone covers the whole range')
-        p = self.pitch
-        if p.trim - p.dead_zone <= p.low or p.trim + p.dead_zone >= p.high:
-            raise ValueError('pitch: the dead zone reaches min or max')
+        for name in ('pitch', 'roll'):
+            c = getattr(self, name)
+            if c.trim - c.dead_zone <= c.low or c.trim + c.dead_zone >= c.high:
+                raise ValueError(f'{name}: the dead zone reaches min or max')
         if self.throttle_curve not in THROTTLE_CURVES:
             raise ValueError(f'throttle_curve {self.throttle_curve!r} not in {THROTTLE_CURVES}')
-        if self.pitch_mapping not in PITCH_MAPPINGS:
-            raise ValueError(f'pitch_mapping {self.pitch_mapping!r} not in {PITCH_MAPPINGS}')
-        for name in ('hover_throttle', 'pitch_accel_max', 'pitch_rate_max', 'pitch_rate_tau'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'{name} must be positive and finite, got {value!r}')
-        if not self.hover_throttle < 1.0:
-            raise ValueError(f'hover_throttle {self.hover_throttle} must be below 1')
+        h = self.hover_throttle
+        if not (math.isfinite(h) and 0.0 < h < 1.0):
+            raise ValueError(f'hover_throttle {h!r} must be in (0, 1)')
 
     @classmethod
     def from_params(cls, p):
         """Build from a validated parameter dict (the names of ``params.RC_MAPPING_PARAMS``)."""
-        return cls(
-            Channel(p['throttle_channel'], p['throttle_min'], p['throttle_min'],
-                    p['throttle_max'], p['throttle_dead_zone'], p['throttle_reversed']),
-            Channel(p['pitch_channel'], p['pitch_min'], p['pitch_trim'], p['pitch_max'],
-                    p['pitch_dead_zone'], p['pitch_reversed']),
-            p['hover_throttle'], p['throttle_curve'], p['pitch_mapping'],
-            p['pitch_accel_max'], p['pitch_rate_max'], p['pitch_rate_tau'])
+        return cls(_channel(p, 'throttle', p['throttle_channel']),
+                   _channel(p, 'pitch', p['pitch_channel']),
+                   _channel(p, 'roll', p['roll_channel']),
+                   p['hover_throttle'], p['throttle_curve'])
 
     @property
     def min_throttle_pwm(self):
         """Return the PWM of the throttle stick at minimum (what arming needs)."""
         return self.throttle.high if self.throttle.reverse else self.throttle.low
 
+    @property
+    def channels(self):
+        """Return the channel numbers the bridge drives: throttle, pitch, roll."""
+        return (self.throttle.number, self.pitch.number, self.roll.number)
+
 
 class Sticks(NamedTuple):
-    """Stick positions: throttle in [0, 1], pitch in [-1, 1] (positive = nose up)."""
+    """Stick positions: throttle in [0, 1]; pitch (+ nose up), roll (+ right) in [-1, 1]."""
 
     throttle: float
     pitch: float
+    roll: float = 0.0
 
 
 def _clamp(value, low, high):
@@ -163,13 +157,22 @@ def _expo(hover):
     return _clamp(-(hover - 0.5) / 0.375, -0.5, 1.0)
 
 
+def throttle_mid(channel):
+    """Return ``RC_Channel::get_control_mid()`` / 1000 (ArduPilot): the stick at mid PWM."""
+    r_in = (channel.low + channel.high) // 2
+    low = channel.low + channel.dead_zone
+    return (1000 * (r_in - low) // (channel.high - low)) / 1000.0
+
+
 def curve(mapping, stick):
     """Throttle output in [0, 1] for a throttle stick in [0, 1] (the autopilot's curve)."""
     s = _clamp(stick, 0.0, 1.0)
     hover = mapping.hover_throttle
     if mapping.throttle_curve == 'ardupilot':
+        mid = throttle_mid(mapping.throttle)
+        t = s * 0.5 / mid if s < mid else 0.5 + (s - mid) * 0.5 / (1.0 - mid)
         e = _expo(hover)
-        return s * (1.0 - e) + e * s * s * s
+        return t * (1.0 - e) + e * t * t * t
     if mapping.throttle_curve == 'px4':
         return 2.0 * s * hover if s <= 0.5 else hover + (s - 0.5) * 2.0 * (1.0 - hover)
     return s
@@ -185,7 +188,7 @@ def inverse_curve(mapping, output):
         return out / (2.0 * hover) if out <= hover else 0.5 + (out - hover) / (2.0 * (1.0 - hover))
     if mapping.throttle_curve == 'linear':
         return out
-    low, high = 0.0, 1.0   # the cubic is increasing on [0, 1]: bisect
+    low, high = 0.0, 1.0   # the curve is increasing on [0, 1]: bisect
     for _ in range(50):
         mid = 0.5 * (low + high)
         if curve(mapping, mid) < out:
@@ -193,33 +196,6 @@ def inverse_curve(mapping, output):
         else:
             high = mid
     return 0.5 * (low + high)
-
-
-def encode(mapping, u1, u2, pitch_rate=0.0):
-    """
-    Sticks for the paper's u1 (thrust / weight) and u2 [rad/s^2, ROS sign].
-
-    ``pitch_rate`` [rad/s, ROS sign] is the measured rate the ``rate`` mapping needs.
-    Non-finite inputs raise ValueError: they must never reach an actuator.
-    """
-    if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(pitch_rate)):
-        raise ValueError(f'non-finite command: u1={u1!r} u2={u2!r} pitch_rate={pitch_rate!r}')
-    throttle = inverse_curve(mapping, u1 * mapping.hover_throttle)
-    if mapping.pitch_mapping == 'direct':
-        pitch = -u2 / mapping.pitch_accel_max
-    else:
-        pitch = -(pitch_rate + mapping.pitch_rate_tau * u2) / mapping.pitch_rate_max
-    return Sticks(throttle, _clamp(pitch, -1.0, 1.0))
-
-
-def decode(mapping, sticks, pitch_rate=0.0):
-    """Return the (u1, u2) a vehicle following ``mapping``'s assumptions makes of ``sticks``."""
-    u1 = curve(mapping, sticks.throttle) / mapping.hover_throttle
-    if mapping.pitch_mapping == 'direct':
-        u2 = -sticks.pitch * mapping.pitch_accel_max
-    else:
-        u2 = (-sticks.pitch * mapping.pitch_rate_max - pitch_rate) / mapping.pitch_rate_tau
-    return u1, u2
 
 
 def _pwm(channel, value, exact):
@@ -242,18 +218,54 @@ def quantize(channel, pwm, residual):
     return out, _clamp(target - out, -1.0, 1.0)
 
 
+def quantize_centred(channel, stick, residual):
+    """
+    PWM for a pitch/roll stick with error feedback on what the autopilot reads.
+
+    Return (integer PWM, new residual).  Beyond the dead zone each microsecond is one
+    step of the reading; inside it everything reads 0.  Rounding the PWM would throw a
+    stick near zero from one edge of the dead zone to the other (40 us of chatter for
+    nothing), so the error is carried in steps of the reading instead, and a step is
+    sent only once a whole one has built up: a small stick is mostly trim, now and then
+    one step out, noise around zero mostly stays at trim, and the reading averages to
+    the stick.
+    """
+    s = _clamp(stick, -1.0, 1.0)
+    if channel.reverse:
+        s = -s
+    high = channel.trim + channel.dead_zone
+    low = channel.trim - channel.dead_zone
+    steps = s * ((channel.high - high) if s >= 0.0 else (low - channel.low)) + residual
+    n = int(steps)          # toward zero: a full step must build up before one is sent
+    if n > 0:
+        pwm = min(high + n, channel.high)
+    elif n < 0:
+        pwm = max(low + n, channel.low)
+    else:
+        pwm = channel.trim
+    return pwm, _clamp(steps - n, -1.0, 1.0)
+
+
 def throttle_pwm(channel, stick, exact=False):
-    """PWM for a throttle stick in [0, 1], dead band compensated, clamped (float if exact)."""
+    """
+    PWM for a throttle stick in [0, 1], clamped (float if ``exact``).
+
+    Dead band compensated, and aimed at the middle of the ``control_in`` count the
+    autopilot truncates to, so that on average it reads ``stick``.
+    """
     s = _clamp(stick, 0.0, 1.0)
     low = channel.low + channel.dead_zone
-    pwm = channel.low if s <= 0.0 else low + s * (channel.high - low)
+    if s <= 0.0:
+        pwm = channel.low
+    else:
+        pwm = low + min(1000.0, s * 1000.0 + 0.5) * (channel.high - low) / 1000.0
     if channel.reverse:
         pwm = channel.high + channel.low - pwm
     return _pwm(channel, pwm, exact)
 
 
 def throttle_stick(channel, pwm):
-    """Return the throttle stick in [0, 1] the autopilot reads from ``pwm``."""
+    """Return the throttle stick in [0, 1] the autopilot reads from ``pwm`` (unrounded)."""
     r = _clamp(pwm, channel.low, channel.high)
     if channel.reverse:
         r = channel.high + channel.low - r
@@ -261,8 +273,8 @@ def throttle_stick(channel, pwm):
     return max(0.0, (r - low) / (channel.high - low))
 
 
-def pitch_pwm(channel, stick, exact=False):
-    """PWM for a pitch stick in [-1, 1] (positive = above trim), compensated, clamped."""
+def centred_pwm(channel, stick, exact=False):
+    """PWM for a pitch/roll stick in [-1, 1] (positive = above trim), compensated, clamped."""
     s = _clamp(stick, -1.0, 1.0)
     if channel.reverse:
         s = -s
@@ -277,8 +289,8 @@ def pitch_pwm(channel, stick, exact=False):
     return _pwm(channel, pwm, exact)
 
 
-def pitch_stick(channel, pwm):
-    """Return the pitch stick in [-1, 1] the autopilot reads from ``pwm`` (0 in dead zone)."""
+def centred_stick(channel, pwm):
+    """Return the pitch/roll stick in [-1, 1] the autopilot reads (0 in the dead zone)."""
     r = _clamp(pwm, channel.low, channel.high)
     high = channel.trim + channel.dead_zone
     low = channel.trim - channel.dead_zone
@@ -292,22 +304,38 @@ def pitch_stick(channel, pwm):
 
 
 def to_pwm(mapping, sticks, exact=False):
-    """(throttle PWM, pitch PWM) for ``sticks`` (floats, unrounded, if ``exact``)."""
+    """(throttle, pitch, roll) PWM for ``sticks`` (floats, unrounded, if ``exact``)."""
     return (throttle_pwm(mapping.throttle, sticks.throttle, exact),
-            pitch_pwm(mapping.pitch, sticks.pitch, exact))
+            centred_pwm(mapping.pitch, sticks.pitch, exact),
+            centred_pwm(mapping.roll, sticks.roll, exact))
 
 
-def from_pwm(mapping, throttle, pitch):
-    """Return the sticks the autopilot reads from (throttle PWM, pitch PWM)."""
-    return Sticks(throttle_stick(mapping.throttle, throttle), pitch_stick(mapping.pitch, pitch))
+def from_pwm(mapping, throttle, pitch, roll=None):
+    """Return the sticks the autopilot reads from (throttle, pitch, roll) PWM."""
+    return Sticks(throttle_stick(mapping.throttle, throttle),
+                  centred_stick(mapping.pitch, pitch),
+                  0.0 if roll is None else centred_stick(mapping.roll, roll))
+
+
+def throttle_for_output(mapping, output):
+    """Return the throttle stick for a throttle output; non-finite raises ValueError."""
+    if not math.isfinite(output):
+        raise ValueError(f'non-finite throttle output {output!r}')
+    return inverse_curve(mapping, output)
 
 
 def to_manual_control(sticks):
-    """PX4 MANUAL_CONTROL (x, z): x in [-1000, 1000] positive nose down, z in [0, 1000]."""
+    """
+    PX4 MANUAL_CONTROL (x, y, z).
+
+    x in [-1000, 1000] positive nose down, y positive roll right, z in [0, 1000].
+    """
     return (int(round(_clamp(-sticks.pitch, -1.0, 1.0) * 1000.0)),
+            int(round(_clamp(sticks.roll, -1.0, 1.0) * 1000.0)),
             int(round(_clamp(sticks.throttle, 0.0, 1.0) * 1000.0)))
 
 
-def from_manual_control(x, z):
-    """Return the sticks of a MANUAL_CONTROL (x, z)."""
-    return Sticks(_clamp(z / 1000.0, 0.0, 1.0), _clamp(-x / 1000.0, -1.0, 1.0))
+def from_manual_control(x, z, y=0):
+    """Return the sticks of a MANUAL_CONTROL (x, y, z)."""
+    return Sticks(_clamp(z / 1000.0, 0.0, 1.0), _clamp(-x / 1000.0, -1.0, 1.0),
+                  _clamp(y / 1000.0, -1.0, 1.0))

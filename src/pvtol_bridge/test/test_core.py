@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The bridge core against a fake link: watchdogs, arming, failsafes, frames, frames of reference.
+The bridge core against a fake link: watchdogs, arming, failsafes, frames, the adapter.
 
 Time is an argument, so none of these tests sleeps.
 """
@@ -22,9 +22,8 @@ import math
 import os
 
 from pvtol_bridge import core
-from pvtol_bridge.core import Bridge, BridgeConfig, configs_from_params
+from pvtol_bridge.core import Bridge, configs_from_params, ProbeInput
 from pvtol_bridge.link import LinkError, load_signing_key
-from pvtol_bridge.rc_mapping import Channel, RcMapping
 from pvtol_control.paramspec import ParamError
 import pytest
 
@@ -71,37 +70,57 @@ def heartbeat(armed=False, mode=0, system=1):
         system)
 
 
-def attitude(pitch=0.0, rate=0.0, yaw=0.0, system=1):
-    return wire(mavlink.MAVLink_attitude_message(0, 0.0, pitch, yaw, 0.0, rate, 0.0), system)
+def attitude(pitch=0.0, rate=0.0, yaw=0.0, roll=0.0, system=1):
+    return wire(mavlink.MAVLink_attitude_message(0, roll, pitch, yaw, 0.0, rate, 0.0), system)
 
 
-def position(n, e, d, system=1):
-    return wire(mavlink.MAVLink_local_position_ned_message(0, n, e, d, 0.0, 0.0, 0.0), system)
+def position(n, e, d, vn=0.0, ve=0.0, vd=0.0, system=1):
+    return wire(mavlink.MAVLink_local_position_ned_message(0, n, e, d, vn, ve, vd), system)
+
+
+def param_value(name, value, system=1):
+    return wire(mavlink.MAVLink_param_value_message(name.encode(), value, 9, 30, 0), system)
 
 
 def make(**kw):
-    mapping = kw.pop('mapping', RcMapping())
+    """Return a bridge built from parameters (the autopilot's not read unless asked)."""
+    kw.setdefault('autopilot_params', 'configured')
+    config, adapter, values = configs_from_params(kw)
     link = FakeLink()
-    return Bridge(BridgeConfig(**kw), mapping, link), link
+    return Bridge(config, adapter, link, values), link
 
 
-def flying(**kw):
-    """Return a bridge that has locked, armed and enabled at t = 1.0."""
+def telemetry(t, pitch=0.0, yaw=0.0, down=0.0, vd=0.0, armed=None, mode=0):
+    """Queue ATTITUDE and LOCAL_POSITION_NED (and a heartbeat) as received at ``t``."""
+    inbox = [(attitude(pitch, yaw=yaw), None), (position(0.0, 0.0, down, vd=vd), None)]
+    if armed is not None:
+        inbox.insert(0, (heartbeat(armed=armed, mode=mode), None))
+    return inbox
+
+
+def flying(mode=0, **kw):
+    """Return a bridge that has locked, armed (on the ground) and enabled at t = 1.0."""
     bridge, link = make(**kw)
-    link.inbox = [(heartbeat(), ('127.0.0.1', 5760)), (attitude(), None)]
+    link.inbox = [(heartbeat(mode=mode), ('127.0.0.1', 5760))] + telemetry(0.0)
     bridge.poll(0.0)
     assert bridge.request_arm(True, 0.0)[0]
     for i in range(6):
         bridge.tick(0.05 * i)
-    link.inbox = [(heartbeat(armed=True), None)]
+    link.inbox = telemetry(0.3, armed=True, mode=mode)
     bridge.poll(0.3)
     bridge.tick(0.3)
     assert bridge.state == 'holding'
+    link.inbox = telemetry(1.0)
+    bridge.poll(1.0)
     bridge.set_command(1.0, G, 0.0)
     ok, why = bridge.request_enable(True, 1.0)
     assert ok, why
     link.sent.clear()
     return bridge, link
+
+
+def values_of(frame):
+    return [getattr(frame, f'chan{i}_raw') for i in range(1, 19)]
 
 
 def test_locks_on_the_first_vehicle_heartbeat_and_ignores_other_systems():
@@ -120,13 +139,36 @@ def test_locks_on_the_first_vehicle_heartbeat_and_ignores_other_systems():
 
 
 def test_telemetry_in_the_ros_plane_frame():
-    bridge, link = make()
+    bridge, link = make(drag_compensation=False)
     link.inbox = [(heartbeat(), None), (attitude(pitch=0.1, rate=0.2, yaw=0.5), None),
                   (position(2.0 * math.cos(0.5), 2.0 * math.sin(0.5), -1.0), None)]
     imu, pose = bridge.poll(3.0)
     assert imu.pitch == pytest.approx(-0.1) and imu.pitch_rate == pytest.approx(-0.2)
     assert pose.x == pytest.approx(2.0) and pose.z == pytest.approx(1.0)
     assert pose.pitch == pytest.approx(-0.1) and pose.t == 3.0
+
+
+def test_the_pitch_the_controller_sees_is_the_thrusts_tilt():
+    bridge, link = make(hover_pitch=0.002)
+    link.inbox = [(heartbeat(), None), (attitude(pitch=0.002), None)]
+    imu, = bridge.poll(0.0)
+    assert imu.pitch == pytest.approx(0.0, abs=1e-9)    # hovering still reads 0
+
+
+def test_with_drag_the_controller_sees_the_tilt_model_2_needs():
+    bridge, link = make(horizontal_drag=0.4, hover_pitch=0.0)
+    # moving at +1 m/s along the plane, nose down (ROS +) 2.34 deg: the drag takes
+    # 0.4 m/s^2, so model (2) sees atan(tan(2.34 deg) - 0.4 / g) = 0 tilt
+    tilt = math.atan(0.4 / G)
+    link.inbox = [(heartbeat(), None), (attitude(pitch=-tilt, rate=0.0), None),
+                  (position(0.0, 0.0, -1.0, vn=1.0), None)]
+    _, pose = bridge.poll(0.0)
+    assert pose.pitch == pytest.approx(0.0, abs=1e-6)
+    link.inbox = [(attitude(pitch=-2 * tilt, rate=-0.1), None)]
+    imu, = bridge.poll(0.05)
+    eff = math.atan(math.tan(2 * tilt) - 0.4 / G)
+    assert imu.pitch == pytest.approx(eff, abs=1e-6)
+    assert imu.pitch_rate == pytest.approx(0.1 - 0.4 * math.tan(eff), abs=1e-6)
 
 
 def test_yaw_is_held_at_its_value_when_enabled():
@@ -136,17 +178,42 @@ def test_yaw_is_held_at_its_value_when_enabled():
     assert pose.x == pytest.approx(1.0)    # yaw0 = 0 from before enable, not 1.0
 
 
-def test_overrides_drive_two_channels_and_ignore_the_rest():
-    bridge, link = flying()
+def test_driving_three_channels_with_the_numbers_worked_by_hand():
+    # estimate off (the seed 0.35 is hover), airborne: u1 = 1 is the curve's mid stick,
+    # control_in 480 -> 1130 + 480.5 * 0.77 = 1500.0
+    bridge, link = flying(hover_estimation=False)
+    bridge.hover.airborne = True
     bridge.set_command(1.0, G, 0.5)
     sent = bridge.tick(1.0)
     assert sent.kind == 'override'
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
-    values = [getattr(frame, f'chan{i}_raw') for i in range(1, 19)]
-    assert values[1] == 1290 and values[2] in (1515, 1516)
-    assert values[0] == values[3] == 65535 and values[4:8] == [65535] * 4
-    assert values[8:] == [0] * 10
+    values = values_of(frame)
+    assert values[2] == 1500
+    # pitch: theta_mid = u2 h^2 / 2, rate_mid = u2 h (h = 0.025 s); setpoint
+    # theta_mid + 0.2 rate_mid + 0.01 u2 = 0.0076563 rad nose down -> stick -0.014622
+    # -> 5.56 steps below 1480: five are sent (a whole step must build up)
+    assert values[1] == 1475
+    assert values[0] == 1500                             # roll: the hold, nothing to do
+    assert values[3] == 65535 and values[4:8] == [65535] * 4 and values[8:] == [0] * 10
     assert (frame.target_system, frame.target_component) == (1, 1)
+
+
+def test_on_the_ground_the_search_starts_low_and_the_pitch_stays_centred():
+    bridge, link = flying()
+    assert bridge.hover.phase == 'search' and not bridge.hover.airborne
+    outputs = []
+    for i in range(20):                                 # the controller asks to climb, pitch
+        t = 1.0 + 0.05 * i
+        link.inbox = telemetry(t)
+        bridge.poll(t)
+        bridge.set_command(t, G * 1.01, 0.2)
+        bridge.tick(t)
+        outputs.append(bridge.hover.hover(t))
+    frames = link.of('RC_CHANNELS_OVERRIDE')
+    assert {f.chan2_raw for f in frames} == {1500} and {f.chan1_raw for f in frames} == {1500}
+    assert outputs[0] == pytest.approx(0.75 * 0.35)
+    assert outputs[-1] == pytest.approx(0.75 * 0.35 + 0.04 * 0.35 * 0.95)
+    assert frames[-1].chan3_raw > frames[0].chan3_raw
 
 
 def test_stale_commands_release_within_one_tick_of_the_timeout():
@@ -154,13 +221,27 @@ def test_stale_commands_release_within_one_tick_of_the_timeout():
     t = 1.0
     while bridge.state == 'driving':
         t += 0.05
-        link.inbox = [(heartbeat(armed=True), None)]
+        link.inbox = telemetry(t, armed=True)
         bridge.poll(t)
         bridge.tick(t)
     assert 0.15 < t - 1.0 <= 0.15 + 0.05 + 1e-9
     assert 'stale' in bridge.failsafe and not bridge.enabled
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
-    assert (frame.chan2_raw, frame.chan3_raw, frame.chan1_raw) == (0, 0, 65535)
+    assert (frame.chan2_raw, frame.chan3_raw, frame.chan1_raw) == (0, 0, 0)
+    assert frame.chan4_raw == 65535
+
+
+def test_stale_telemetry_is_a_failsafe():
+    bridge, link = flying(failsafe_action='release', telemetry_timeout=0.3)
+    t = 1.0
+    while bridge.enabled:
+        t += 0.05
+        link.inbox = [(heartbeat(armed=True), None)]
+        bridge.poll(t)
+        bridge.set_command(t, G, 0.0)
+        bridge.tick(t)
+    assert 'telemetry stale' in bridge.failsafe
+    assert t - 1.0 == pytest.approx(0.35, abs=0.051)
 
 
 def test_a_failsafe_latches_until_a_new_enable():
@@ -171,25 +252,101 @@ def test_a_failsafe_latches_until_a_new_enable():
     assert bridge.tick(1.35).kind == 'release'
 
 
-def test_default_land_requests_land_holds_hover_then_releases():
+def test_default_land_requests_land_holds_the_estimated_hover_then_releases():
     bridge, link = flying()
     assert bridge.config.failsafe_action == 'land'
     bridge.tick(1.3)
     cmd = link.of('COMMAND_LONG')[-1]
     assert (cmd.command, cmd.param1, cmd.param2) == (176, 1.0, 9.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
-    assert frame.chan2_raw == 1500 and 1513 <= frame.chan3_raw <= 1517
+    assert frame.chan2_raw == 1500 and frame.chan1_raw == 1500
+    # the hover held is the seed (0.35: mid stick, 1500 us), not the search value
+    assert frame.chan3_raw == 1500
     link.inbox = [(heartbeat(armed=True, mode=9), None)]
     bridge.poll(1.32)
     assert bridge.tick(1.35).kind == 'release'
 
 
-def test_extension_channels_use_their_own_ignore_and_release_values():
-    mapping = RcMapping(throttle=Channel(10, 1100, 1100, 1900, 30))
-    bridge, link = flying(mapping=mapping, failsafe_action='release')
+def test_a_mode_change_by_the_pilot_releases_at_once():
+    bridge, link = flying()
+    link.inbox = [(heartbeat(armed=True, mode=2), None)] + telemetry(1.05)
+    bridge.poll(1.05)
+    assert not bridge.enabled and 'ALT_HOLD' in bridge.failsafe
+    assert bridge.tick(1.05).kind == 'release'           # not LAND: the pilot has it
+    assert all(c.command != 176 for c in link.of('COMMAND_LONG'))
+
+
+def test_enable_needs_a_known_stick_meaning_and_the_right_mapping():
+    bridge, link = make()
+    link.inbox = [(heartbeat(armed=True, mode=2), None)] + telemetry(0.0)
+    bridge.poll(0.0)
+    bridge.set_command(0.0, G, 0.0)
+    ok, why = bridge.request_enable(True, 0.0)
+    assert not ok and 'ALT_HOLD' in why and 'STABILIZE' in why
+    angle, link = make(pitch_mapping='angle')
+    link.inbox = [(heartbeat(armed=True, mode=1), None)] + telemetry(0.0)
+    angle.poll(0.0)
+    angle.set_command(0.0, G, 0.0)
+    ok, why = angle.request_enable(True, 0.0)
+    assert not ok and 'body rate' in why
+    rate, _ = flying(mode=1)
+    assert rate.mapping_in_force == 'rate'
+
+
+def test_enable_waits_for_the_autopilots_parameters_and_then_uses_them():
+    bridge, link = make(autopilot_params='read', param_timeout=5.0)
+    link.inbox = [(heartbeat(armed=True), None)] + telemetry(0.0)
+    bridge.poll(0.0)
+    bridge.tick(0.0)
+    asked = {m.param_id for m in link.of('PARAM_REQUEST_READ')}
+    assert {'MOT_THST_HOVER', 'RC3_MIN', 'RC2_TRIM', 'RC1_DZ', 'ANGLE_MAX'} <= asked
+    bridge.set_command(0.0, G, 0.0)
+    ok, why = bridge.request_enable(True, 0.0)
+    assert not ok and 'parameters not read' in why
+    answers = {'MOT_THST_HOVER': 0.39, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0,
+               'ACRO_RP_RATE': 360.0, 'ACRO_RP_EXPO': 0.3, 'ACRO_BAL_PITCH': 1.0,
+               'ACRO_TRAINER': 2.0, 'ACRO_THR_MID': 0.0}
+    for n in (1, 2, 3):
+        answers.update({f'RC{n}_MIN': 1000.0, f'RC{n}_TRIM': 1500.0, f'RC{n}_MAX': 2000.0,
+                        f'RC{n}_DZ': 30.0 if n == 3 else 20.0, f'RC{n}_REVERSED': 0.0})
+    link.inbox = [(param_value(k, v), None) for k, v in answers.items()] + telemetry(0.1)
+    bridge.poll(0.1)
+    bridge.tick(0.1)
+    assert bridge.params_ready
+    assert bridge.mapping.throttle.low == 1000 and bridge.mapping.hover_throttle == 0.39
+    assert ('throttle_min', 1100, 1000) in bridge.param_changes
+
+
+def test_missing_autopilot_parameters_refuse_enable_with_their_names():
+    bridge, link = make(autopilot_params='read', param_timeout=1.0)
+    for i in range(30):
+        t = 0.05 * i
+        link.inbox = [(heartbeat(armed=True), None)] + telemetry(t)
+        bridge.poll(t)
+        bridge.tick(t)
+    bridge.set_command(1.5, G, 0.0)
+    ok, why = bridge.request_enable(True, 1.5)
+    assert not ok and 'MOT_THST_HOVER' in why and 'configured' in why
+
+
+def test_a_test_input_replaces_the_pitch_stick_and_ends_with_a_failsafe():
+    bridge, link = flying(failsafe_action='release')
+    bridge.hover.airborne = True
+    assert bridge.set_test_input(ProbeInput(pitch_stick=0.1, thrust_scale=1.06))
+    bridge.set_command(1.0, G, 0.3)
     bridge.tick(1.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
-    assert 1500 < frame.chan10_raw < 1530 and frame.chan3_raw == 65535
+    assert frame.chan2_raw == 1500 + 20 + 38           # 0.1 of 380 us beyond the dead zone
+    bridge.tick(1.3)                                    # stale: failsafe
+    assert bridge.test_input is None
+    assert not bridge.set_test_input(ProbeInput(pitch_stick=0.1))
+
+
+def test_extension_channels_use_their_own_ignore_and_release_values():
+    bridge, link = flying(throttle_channel=10, failsafe_action='release')
+    bridge.tick(1.0)
+    frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
+    assert 1100 < frame.chan10_raw < 1900 and frame.chan3_raw == 65535
     assert frame.chan11_raw == 0
     bridge.request_enable(False, 1.01)
     bridge.tick(1.05)
@@ -197,11 +354,21 @@ def test_extension_channels_use_their_own_ignore_and_release_values():
     assert (frame.chan10_raw, frame.chan2_raw, frame.chan11_raw) == (65534, 0, 0)
 
 
+def test_without_the_out_of_plane_hold_the_roll_channel_stays_with_the_radio():
+    bridge, link = flying(out_of_plane_hold=False, failsafe_action='release')
+    bridge.tick(1.0)
+    assert link.of('RC_CHANNELS_OVERRIDE')[-1].chan1_raw == 65535
+    bridge.tick(1.3)
+    assert link.of('RC_CHANNELS_OVERRIDE')[-1].chan1_raw == 65535   # nor released
+
+
 def test_link_loss_is_a_failsafe():
-    bridge, _ = flying(failsafe_action='release')
+    bridge, link = flying(failsafe_action='release')
     t = 1.0
     while bridge.enabled:
         t += 0.05
+        link.inbox = telemetry(t)
+        bridge.poll(t)
         bridge.set_command(t, G, 0.0)
         bridge.tick(t)
     assert 'link lost' in bridge.failsafe
@@ -214,8 +381,7 @@ def test_arming_only_on_request_only_with_throttle_at_minimum():
     bridge.poll(0.0)
     for i in range(10):
         bridge.tick(0.05 * i)
-    assert link.of('COMMAND_LONG') == [] or all(
-        c.command != 400 for c in link.of('COMMAND_LONG'))
+    assert all(c.command != 400 for c in link.of('COMMAND_LONG'))
     assert link.of('RC_CHANNELS_OVERRIDE') == []        # nothing driven before a request
     bridge.request_arm(True, 0.5)
     for i in range(10):
@@ -233,7 +399,7 @@ def test_arming_is_refused_while_enabled_and_enable_needs_arming():
     ok, why = bridge.request_arm(True, 1.0)
     assert not ok and 'disable first' in why
     other, link2 = make()
-    link2.inbox = [(heartbeat(), None)]
+    link2.inbox = [(heartbeat(), None)] + telemetry(0.0)
     other.poll(0.0)
     other.set_command(0.0, G, 0.0)
     ok, why = other.request_enable(True, 0.0)
@@ -250,11 +416,14 @@ def test_non_finite_commands_are_dropped():
 
 
 def test_px4_profile_sends_manual_control():
-    bridge, link = flying(profile='px4', failsafe_action='release')
+    bridge, link = flying(profile='px4', failsafe_action='release', hover_estimation=False,
+                          hover_throttle=0.5, throttle_curve='px4', pitch_mapping='direct',
+                          mode=(7 << 16))
+    bridge.hover.airborne = True
     bridge.set_command(1.0, G, 0.25)
     assert bridge.tick(1.0).kind == 'manual'
     mc = link.of('MANUAL_CONTROL')[-1]
-    assert (mc.target, mc.x, mc.y, mc.z, mc.r) == (1, 250, 0, 500, 0)
+    assert (mc.target, mc.x, mc.z, mc.r) == (1, 250, 500, 0)
     assert link.of('RC_CHANNELS_OVERRIDE') == []
 
 
@@ -266,18 +435,20 @@ def test_heartbeat_at_one_hertz_and_stream_requests():
         bridge.tick(0.05 * i)
     assert len(link.of('HEARTBEAT')) == 4      # t = 0, 1, 2, 3
     reqs = [(m.param1, m.param2) for m in link.of('COMMAND_LONG') if m.command == 511]
-    assert (30.0, 20000.0) in reqs and (32.0, 40000.0) in reqs
+    assert (30.0, 20000.0) in reqs and (32.0, 40000.0) in reqs and (245.0, 500000.0) in reqs
 
 
 def test_parameters_are_validated_with_reasons():
-    config, mapping, _ = configs_from_params({'failsafe_action': 'release'})
-    assert config.failsafe_action == 'release' and mapping.hover_throttle == 0.35
+    config, adapter, _ = configs_from_params({'failsafe_action': 'release'})
+    assert config.failsafe_action == 'release' and adapter.mapping.hover_throttle == 0.35
     with pytest.raises(ParamError, match='integer'):
         configs_from_params({'command_timeout': 1})
     with pytest.raises(ParamError, match='not one of'):
         configs_from_params({'failsafe_action': 'hover'})
     with pytest.raises(ParamError, match='trim'):
         configs_from_params({'pitch_trim': 2000})
+    with pytest.raises(ParamError, match='ANGLE_MAX'):
+        configs_from_params({'pitch_limit': 0.6, 'angle_max': 0.5})
     assert core.release_frame((3, 12))[2] == 0 and core.release_frame((3, 12))[11] == 65534
 
 

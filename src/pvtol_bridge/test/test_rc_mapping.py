@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The RC mapping: PWM numbers, dead band, reversal, clamping, curves, round trips."""
+"""The RC mapping: PWM numbers, dead zones, the firmware's throttle curve, quantization."""
 
 import math
 
@@ -20,20 +20,36 @@ from hypothesis import given, settings, strategies as st
 from pvtol_bridge import rc_mapping as rc
 import pytest
 
-AP = rc.RcMapping()
+AP = rc.RcMapping()                 # ArduCopter's firmware defaults: 1100-1900
+SITL = rc.RcMapping(rc.Channel(3, 1000, 1000, 2000, 30), rc.Channel(2, 1000, 1500, 2000, 20),
+                    rc.Channel(1, 1000, 1500, 2000, 20), 0.39)   # copter.parm
 
 
-def test_hover_is_mid_stick_and_known_pwm():
-    sticks = rc.encode(AP, 1.0, 0.0)
-    assert sticks.throttle == pytest.approx(0.5, abs=1e-9)
-    # min 1100 + dz 30 = 1130; 1130 + 0.5 * 770 = 1515
-    assert rc.to_pwm(AP, sticks) == (1515, 1500)
+def test_mid_stick_is_the_channels_control_mid():
+    # RC_Channel::get_control_mid: 1000 * (1500 - 1030) // 970 = 484
+    assert rc.throttle_mid(SITL.throttle) == pytest.approx(0.484)
+    # 1100-1900, dz 30: 1000 * (1500 - 1130) // 770 = 480
+    assert rc.throttle_mid(AP.throttle) == pytest.approx(0.480)
+    # at mid stick the curve gives MOT_THST_HOVER, as the firmware's
+    assert rc.curve(SITL, 0.484) == pytest.approx(0.39, abs=1e-12)
 
 
-def test_ardupilot_expo_matches_the_autopilot_formula():
-    # MOT_THST_HOVER 0.35: expo = 0.15 / 0.375 = 0.4; stick 0.8 -> 0.8*0.6 + 0.4*0.512
-    assert rc.curve(AP, 0.8) == pytest.approx(0.6848, abs=1e-12)
-    assert rc.inverse_curve(AP, 0.6848) == pytest.approx(0.8, abs=1e-9)
+def test_sitl_hover_pwm_through_the_firmware_curve():
+    # SITL hovered at 1470 us: control_in int(1000 * 440 / 970) = 453, t = 453 * 0.5 / 484,
+    # out = t (1 - e) + e t^3 with e = 0.11 / 0.375
+    t = 453 * 0.5 / 484
+    e = (0.5 - 0.39) / 0.375
+    out = t * (1 - e) + e * t ** 3
+    assert out == pytest.approx(0.3608, abs=5e-5)
+    stick = rc.inverse_curve(SITL, out)
+    pwm = rc.throttle_pwm(SITL.throttle, stick, exact=True)
+    # aimed at the middle of count 453: 1030 + 453.5 * 0.97
+    assert pwm == pytest.approx(1469.9, abs=0.05)
+
+
+def test_curve_and_inverse_round_trip():
+    for out in (0.05, 0.2, 0.3608, 0.39, 0.6, 0.95):
+        assert rc.curve(SITL, rc.inverse_curve(SITL, out)) == pytest.approx(out, abs=1e-9)
 
 
 def test_px4_curve_is_piecewise_linear_through_hover():
@@ -43,57 +59,66 @@ def test_px4_curve_is_piecewise_linear_through_hover():
     assert rc.inverse_curve(m, 0.7) == pytest.approx(0.75)
 
 
-def test_pitch_sign_nose_down_command_is_pwm_below_trim():
-    # u2 > 0 is nose down in ROS; ArduPilot reads PWM below trim as nose down
-    _, pitch = rc.to_pwm(AP, rc.encode(AP, 1.0, 0.5))
-    # 1500 - 20 - 0.5 * 380 = 1290
-    assert pitch == 1290
-
-
-def test_dead_band_compensation_places_small_commands_outside_the_zone():
-    _, pitch = rc.to_pwm(AP, rc.encode(AP, 1.0, -0.01))
-    assert pitch == 1524    # 1520 + 0.01 * 380 = 1523.8
-    assert rc.pitch_stick(AP.pitch, 1510) == 0.0
-    assert rc.pitch_stick(AP.pitch, 1524) == pytest.approx(3.8 / 380, abs=1e-3)
-
-
-def test_clamping_to_the_limits():
-    sticks = rc.encode(AP, 50.0, -50.0)
-    assert rc.to_pwm(AP, sticks) == (1900, 1900)
-    assert rc.to_pwm(AP, rc.encode(AP, -5.0, 50.0)) == (1100, 1100)
+def test_throttle_pwm_at_minimum_and_clamped():
+    assert rc.throttle_pwm(SITL.throttle, 0.0) == 1000
+    assert rc.throttle_pwm(SITL.throttle, 5.0) == 2000
+    assert rc.throttle_pwm(SITL.throttle, -1.0) == 1000
     assert rc.quantize(AP.throttle, 2500.0, 0.9)[0] == 1900
 
 
-def test_reversal_mirrors_both_channels():
+def test_centred_pwm_signs_and_dead_band_compensation():
+    # positive stick = above trim = ArduPilot nose up; the dead band is skipped
+    assert rc.centred_pwm(SITL.pitch, 0.25) == 1640      # 1520 + 0.25 * 480
+    assert rc.centred_pwm(SITL.pitch, -0.25) == 1360
+    assert rc.centred_pwm(SITL.pitch, 0.0) == 1500
+    assert rc.centred_stick(SITL.pitch, 1510) == 0.0
+    assert rc.centred_stick(SITL.pitch, 1640) == pytest.approx(0.25)
+
+
+def test_small_sticks_stay_at_trim_and_average_to_the_stick():
+    # one step beyond the dead zone is 1/480 of the stick: 0.3 steps on average
+    stick, residual, pwms = 0.3 / 480, 0.0, []
+    for _ in range(1000):
+        pwm, residual = rc.quantize_centred(SITL.pitch, stick, residual)
+        pwms.append(pwm)
+    assert set(pwms) == {1500, 1521}
+    reading = sum(rc.centred_stick(SITL.pitch, p) for p in pwms) / len(pwms)
+    assert reading == pytest.approx(stick, rel=0.01)
+    # noise around zero mostly stays at trim (rounding would chatter 1479 / 1521)
+    residual, out, sign = 0.0, [], 1
+    for _ in range(1000):
+        sign = -sign
+        pwm, residual = rc.quantize_centred(SITL.pitch, sign * 0.4 / 480, residual)
+        out.append(pwm)
+    assert out.count(1500) == len(out)
+
+
+def test_reversal_mirrors_the_channels():
     m = rc.RcMapping(throttle=rc.Channel(3, 1100, 1100, 1900, 30, True),
                      pitch=rc.Channel(2, 1100, 1500, 1900, 20, True))
-    assert rc.to_pwm(m, rc.Sticks(0.0, 0.0)) == (1900, 1500)
     assert m.min_throttle_pwm == 1900
-    assert rc.to_pwm(m, rc.encode(m, 1.0, 0.5)) == (1485, 1710)
+    assert rc.throttle_pwm(m.throttle, 0.0) == 1900
+    assert rc.centred_pwm(m.pitch, 0.5) == 1290           # 1480 - 0.5 * 380
+    assert rc.centred_stick(m.pitch, 1290) == pytest.approx(0.5)
+    pwm, _ = rc.quantize_centred(m.pitch, 0.5, 0.0)
+    assert pwm == 1290
 
 
-def test_rate_mapping_adds_tau_u2_to_the_measured_rate():
-    m = rc.RcMapping(pitch_mapping='rate', pitch_rate_max=1.0, pitch_rate_tau=0.1)
-    s = rc.encode(m, 1.0, 2.0, pitch_rate=0.1)
-    assert s.pitch == pytest.approx(-0.3)
-    assert rc.decode(m, s, 0.1)[1] == pytest.approx(2.0)
-
-
-def test_non_finite_commands_never_reach_the_sticks():
+def test_non_finite_throttle_output_never_reaches_a_stick():
     for bad in (math.nan, math.inf, -math.inf):
         with pytest.raises(ValueError):
-            rc.encode(AP, bad, 0.0)
-        with pytest.raises(ValueError):
-            rc.encode(AP, 1.0, bad)
+            rc.throttle_for_output(SITL, bad)
 
 
 def test_inconsistent_limits_are_refused_with_a_reason():
     with pytest.raises(ValueError, match='trim'):
         rc.RcMapping(pitch=rc.Channel(2, 1100, 2000, 1900, 20))
-    with pytest.raises(ValueError, match='share'):
+    with pytest.raises(ValueError, match='three channels'):
         rc.RcMapping(pitch=rc.Channel(3, 1100, 1500, 1900, 20))
     with pytest.raises(ValueError, match='dead zone'):
         rc.RcMapping(pitch=rc.Channel(2, 1100, 1500, 1900, 400))
+    with pytest.raises(ValueError, match='hover_throttle'):
+        rc.RcMapping(hover_throttle=1.0)
 
 
 def test_error_feedback_rounding_averages_to_the_exact_pwm():
@@ -105,17 +130,17 @@ def test_error_feedback_rounding_averages_to_the_exact_pwm():
 
 
 def test_manual_control_signs():
-    x, z = rc.to_manual_control(rc.encode(AP, 1.0, 0.5))
-    assert (x, z) == (500, 500)        # x positive = nose down, z = throttle stick
-    assert rc.from_manual_control(x, z) == pytest.approx((0.5, -0.5))
+    x, y, z = rc.to_manual_control(rc.Sticks(0.5, -0.5, 0.25))
+    assert (x, y, z) == (500, 250, 500)   # x positive = nose down, y = roll right
+    assert rc.from_manual_control(x, z, y) == pytest.approx((0.5, -0.5, 0.25))
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.floats(0.2, 2.0), st.floats(-0.9, 0.9))
-def test_round_trip_through_pwm_within_one_microsecond(u1, u2):
-    pwm = rc.to_pwm(AP, rc.encode(AP, u1, u2))
-    assert all(1100 <= p <= 1900 for p in pwm)
-    back_u1, back_u2 = rc.decode(AP, rc.from_pwm(AP, *pwm))
-    # one microsecond: ~1.3 % of u1 near hover, 1/380 of pitch_accel_max
-    assert back_u1 == pytest.approx(u1, abs=0.02)
-    assert back_u2 == pytest.approx(u2, abs=1.0 / 380 + 1e-9)
+@settings(max_examples=80, deadline=None)
+@given(st.floats(0.02, 0.98), st.floats(-0.99, 0.99))
+def test_round_trip_through_integer_pwm(output, stick):
+    throttle = rc.throttle_pwm(SITL.throttle, rc.inverse_curve(SITL, output))
+    assert 1000 <= throttle <= 2000
+    back = rc.curve(SITL, rc.throttle_stick(SITL.throttle, throttle))
+    assert back == pytest.approx(output, abs=0.004)      # a microsecond of the curve
+    pwm = rc.centred_pwm(SITL.pitch, stick)
+    assert rc.centred_stick(SITL.pitch, pwm) == pytest.approx(stick, abs=1.0 / 480 + 1e-9)

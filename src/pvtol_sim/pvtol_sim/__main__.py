@@ -63,6 +63,18 @@ def build_parser():
                              '(pymavlink URL) instead of starting the simulator')
     parser.add_argument('--arm', action='store_true',
                         help='with --mavlink-url: arm and enable (otherwise only listen)')
+    parser.add_argument('--mavlink-params', default=None,
+                        help='with --backend mavlink: the params file of the bridge (its '
+                             'pvtol_bridge section; default: the --config file), e.g. '
+                             'mavlink_ardupilot_sitl.yaml')
+    parser.add_argument('--flight-mode', choices=('stabilize', 'acro'), default=None,
+                        help='with --backend mavlink: ask the autopilot for this mode before '
+                             'arming (SITL, a bench; on a vehicle the pilot switch decides)')
+    parser.add_argument('--setpoint', nargs=2, type=float, metavar=('X', 'Z'), default=None,
+                        help='hover target [m] (default: setpoint_x, setpoint_z of --config)')
+    parser.add_argument('--setpoint-step', nargs=3, type=float, action='append', default=[],
+                        metavar=('T', 'X', 'Z'),
+                        help='move the setpoint to (X, Z) at T s (repeatable)')
     return parser
 
 
@@ -79,13 +91,13 @@ def override(scenario, epsilon=None, pitch0_deg=None):
     return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, **changes))
 
 
-def write_csv(path, rows):
+def write_csv(path, rows, columns=COLUMNS):
     """Write the run's columns (header first) to ``path``."""
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
-        writer.writerow(COLUMNS)
-        writer.writerows(zip(*(rows[c] for c in COLUMNS)))
+        writer.writerow(columns)
+        writer.writerows(zip(*(rows[c] for c in columns)))
 
 
 def plot(path, rows, setpoint, title):
@@ -133,21 +145,39 @@ def main(argv=None):
             raise ParamError(f'--duration must be positive, got {args.duration!r}')
         path = find_config(args.config)
         scenario = override(Scenario.from_file(path), args.epsilon, args.pitch0_deg)
+        if args.setpoint is not None:
+            if not all(math.isfinite(v) for v in args.setpoint):
+                raise ParamError(f'--setpoint must be finite, got {args.setpoint}')
+            scenario = dataclasses.replace(scenario, setpoint=tuple(args.setpoint))
+        steps = [tuple(s) for s in args.setpoint_step]
+        if not all(math.isfinite(v) for s in steps for v in s):
+            raise ParamError('--setpoint-step values must be finite')
+        columns = COLUMNS
         if args.backend == 'mavlink':
-            from pvtol_sim.mavlink_runner import run_from_args
-            rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm)
+            from pvtol_sim.figures import flight_figures
+            from pvtol_sim.mavlink_runner import MAVLINK_COLUMNS, run_from_args
+            bridge_path = find_config(args.mavlink_params) if args.mavlink_params else None
+            rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm,
+                                 bridge_path, steps, flight_mode=args.flight_mode)
+            columns = MAVLINK_COLUMNS
+        elif steps or args.mavlink_params or args.flight_mode:
+            raise ParamError('--setpoint-step, --mavlink-params and --flight-mode need '
+                             '--backend mavlink')
         else:
             rows = simulate(scenario, args.duration)
     except (ParamError, FileNotFoundError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     if args.csv:
-        write_csv(args.csv, rows)
+        write_csv(args.csv, rows, columns)
     if not args.no_plot and args.plot:
         plot(args.plot, rows, scenario.setpoint,
              f'{path.name}: eps = {scenario.sim.epsilon:g}, '
              f'pitch0 = {math.degrees(scenario.sim.pitch0):.1f} deg')
-    print(json.dumps(summarize(rows, scenario.setpoint)))
+    summary = summarize(rows, scenario.setpoint)
+    if args.backend == 'mavlink':
+        summary['flight'] = flight_figures(rows, scenario.setpoint, steps)
+    print(json.dumps(summary))
     return 0
 
 

@@ -20,67 +20,67 @@ core (``pvtol_bridge.core``), RC PWM over real MAVLink on loopback UDP, the simu
 autopilot (``mavlink_vehicle``) and its telemetry back.  In real time by default; with
 ``realtime=False`` both ends are stepped in lockstep by one virtual clock (loopback UDP
 delivers within ``sendto``), so a 60 s flight takes a few seconds.  With ``url`` it
-talks to an external vehicle instead, in real time, and arms and enables only when
-``arm`` is given.
+talks to an external vehicle (ArduCopter SITL, a real autopilot) instead, in real
+time, and arms and enables only when ``arm`` is given.
+
+The vehicle starts on the ground: the bridge arms it with the throttle at minimum,
+the controller's first command enables the bridge, and the bridge's take-off search
+finds the hover throttle (``pvtol_bridge.hover``).
 """
 
 import math
-import time
 
 from pvtol_bridge.core import Bridge, configs_from_params
+from pvtol_bridge.crossaxis import cross_plane
+from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import load_signing_key, MavlinkLink
 from pvtol_control.controller import Controller
 from pvtol_control.paramspec import ParamError, whole_ratio
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
 from pvtol_sim.runner import COLUMNS
 
-
-class HandshakeError(RuntimeError):
-    """The vehicle did not answer, arm or stream in time; says which."""
+#: Columns of a MAVLink run: the runner's, then the cross-plane position [m], the PWM
+#: sent on throttle, pitch and roll [us] (nan when not an override) and the hover
+#: estimate.
+MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover')
+#: How often the runner reads the link with an external vehicle [Hz].
+EXTERNAL_POLL_HZ = 100.0
 
 
 def make_bridge(values):
     """Build a bridge core and its link from bridge parameter ``values``."""
-    config, mapping, merged = configs_from_params(values)
+    config, adapter, merged = configs_from_params(values)
     key = load_signing_key(merged['signing_key_file'], merged['signing_key_env'])
     link = MavlinkLink(merged['url'], config.source_system, config.source_component,
                        merged['baud'], signing_key=key)
-    return Bridge(config, mapping, link)
+    return Bridge(config, adapter, link, merged)
 
 
-class _Clock:
-    """Real time (sleeping) or virtual time (never sleeping)."""
-
-    def __init__(self, realtime):
-        self.realtime = realtime
-        self.start = time.monotonic()
-        self.virtual = 0.0
-
-    def now(self):
-        return time.monotonic() - self.start if self.realtime else self.virtual
-
-    def wait_until(self, t):
-        if self.realtime:
-            delay = t - self.now()
-            if delay > 0.0:
-                time.sleep(delay)
-        else:
-            self.virtual = max(self.virtual, t)
+def _pwm(sent, channel):
+    if sent.kind != 'override':
+        return math.nan
+    value = sent.values[channel - 1]
+    return math.nan if value in (0, 65535) else float(value)
 
 
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
-                     arm=False, realtime=True, handshake_timeout=15.0, paths=()):
+                     arm=False, realtime=True, handshake_timeout=15.0, paths=(),
+                     setpoint_steps=(), progress=None, flight_mode=None):
     """
-    Fly ``scenario`` through MAVLink for ``duration`` s; return rows like ``simulate``.
+    Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
     ``bridge_values``/``vehicle_values`` override parameters (e.g. the URLs, so a relay
-    can sit between the two).  Returns (rows, bridge, vehicle); vehicle is None with
-    ``url``.  Raises HandshakeError if the vehicle never locks, arms or streams.
+    can sit between the two).  ``setpoint_steps``: (time [s], x, z) setpoint changes.
+    ``progress(t, bridge)`` is called once a second.  ``flight_mode`` ('STABILIZE',
+    'ACRO') is requested before arming, and waited for.  Returns (rows, bridge, vehicle);
+    vehicle is None with ``url``.  Raises HandshakeError if the vehicle never locks,
+    sends its parameters and telemetry, arms or accepts the enable, or if the bridge
+    stops driving during the flight.
     """
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f'duration must be positive and finite, got {duration!r}')
     external = url is not None
-    clock = _Clock(realtime or external)
+    clock = Clock(realtime or external)
     b_values = dict(bridge_values or {})
     vehicle = None
     if external:
@@ -94,101 +94,66 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         for name in ('signing_key_file', 'signing_key_env'):
             if b_values.get(name) and name not in v_over:
                 v_over[name] = b_values[name]
-        mapping_names = ('throttle_channel', 'pitch_channel', 'throttle_min', 'throttle_max',
-                         'throttle_dead_zone', 'throttle_reversed', 'pitch_min', 'pitch_trim',
-                         'pitch_max', 'pitch_dead_zone', 'pitch_reversed', 'hover_throttle',
-                         'throttle_curve', 'pitch_mapping', 'pitch_accel_max',
-                         'pitch_rate_max', 'pitch_rate_tau')
-        for name in mapping_names:
-            if name in b_values and name not in v_over:
-                v_over[name] = b_values[name]
         values, _ = vehicle_params(paths, v_over)
         vehicle = make_vehicle(values, scenario.sim, now=clock.now())
-        vehicle.paused = True
     ccfg = scenario.controller
-    physics = scenario.sim.physics_rate_hz if not external else ccfg.rate_hz
+    physics = EXTERNAL_POLL_HZ if external else vehicle.config.loop_rate_hz
     h = 1.0 / physics
     n_ctrl = whole_ratio(physics, ccfg.rate_hz, 'the controller rate_hz')
-    controller = Controller(ccfg, scenario.setpoint)
-    latest = {'pose': None, 'imu': None}
-    enabled = [False]
 
-    def exchange(now):
-        if vehicle is not None:
-            vehicle.poll(now)
-            if vehicle.paused and enabled[0]:
-                # the plant starts when the first driving override has arrived, so a
-                # vehicle started in the air does not drop on the throttle-min frames
-                thr = vehicle.rc(vehicle.mapping.throttle.number, now)
-                if thr is not None and thr != vehicle.mapping.min_throttle_pwm:
-                    vehicle.paused = False
-            vehicle.step(now)
-        for sample in bridge.poll(now):
-            latest['pose' if hasattr(sample, 'x') else 'imu'] = sample
+    def step_vehicle(now):
+        vehicle.poll(now)
+        vehicle.step(now)
 
-    def handshake(what, done):
-        deadline = clock.now() + handshake_timeout
-        t = clock.now()
-        while not done(t):
-            if t > deadline:
-                raise HandshakeError(f'{what} not within {handshake_timeout:g} s '
-                                     f'({bridge.status(t)["statustext"] or "no status text"})')
-            t += 1.0 / bridge.config.rate_hz
-            clock.wait_until(t)
-            t = clock.now()
-            exchange(t)
-            bridge.tick(t)
-            if what == 'armed' and bridge.state == 'releasing':
-                raise HandshakeError(f'arming failed: {bridge.failsafe}')
-
+    flight = Flight(bridge, Controller(ccfg, scenario.setpoint), clock,
+                    step_vehicle if vehicle is not None else None)
     try:
-        handshake('vehicle heartbeat', lambda t: bridge.link_up(t))
-        handshake('telemetry', lambda t: latest['pose'] is not None and latest['imu'] is not None)
+        flight.connect(handshake_timeout, flight_mode)
         enable = not external or arm
         if enable:
-            ok, why = bridge.request_arm(True, clock.now())
-            if not ok:
-                raise HandshakeError(why)
-            handshake('armed', lambda t: bridge.armed and bridge.state == 'holding')
-        rows = {name: [] for name in COLUMNS}
+            flight.arm(handshake_timeout)
+        rows = {name: [] for name in MAVLINK_COLUMNS}
         t0 = clock.now()
         steps = int(round(duration * physics))
-        out = None
+        schedule = sorted(setpoint_steps)
+        last_progress = -math.inf
+        m = bridge.mapping
         for i in range(steps + 1):
             t = i * h
             clock.wait_until(t0 + t)
             now = t0 + t if not clock.realtime else clock.now()
-            exchange(now)
+            flight.exchange(now)
             if i % n_ctrl != 0:
                 continue
-            pose, imu = latest['pose'], latest['imu']
-            fresh = (pose is not None and imu is not None
-                     and now - max(pose.t, imu.t) <= ccfg_timeout(scenario))
-            if fresh:
-                out = controller.step(t, pose.x, pose.z, pose.pitch, imu.pitch_rate)
-                bridge.set_command(now, out.accel_z, out.pitch_accel)
-            if i == 0 and enable:
-                ok, why = bridge.request_enable(True, now)
-                if not ok:
-                    raise HandshakeError(why)
-                enabled[0] = True
-            bridge.tick(now)
+            while schedule and schedule[0][0] <= t:
+                flight.controller.set_setpoint(schedule[0][1], schedule[0][2])
+                schedule.pop(0)
+            u = flight.control(now, t)
+            if enable and not flight.enabled:
+                flight.enable(now)
+                m = bridge.mapping
+            sent = bridge.tick(now)
             if vehicle is not None:
                 x, vx, z, vz, pitch, rate = vehicle.plant.ros_state()
+                y = vehicle.cross_state()[0]
             else:
+                pose, imu, p = flight.pose, flight.imu, bridge.position
                 x, z, pitch, vx, vz = pose.x, pose.z, pose.pitch, pose.vx, pose.vz
                 rate = imu.pitch_rate
-            u = out if out is not None else None
+                y = cross_plane(p.north, p.east, bridge.plane_heading)
             row = (t, x, z, pitch, rate, u.u1 if u else math.nan, u.u2 if u else math.nan,
-                   u.vx_est if u else math.nan, u.vz_est if u else math.nan, vx, vz)
-            for name, value in zip(COLUMNS, row):
+                   u.vx_est if u else math.nan, u.vz_est if u else math.nan, vx, vz, y,
+                   _pwm(sent, m.throttle.number), _pwm(sent, m.pitch.number),
+                   _pwm(sent, m.roll.number), bridge.hover.hover(now))
+            for name, value in zip(MAVLINK_COLUMNS, row):
                 rows[name].append(value)
-        bridge.request_enable(False, clock.now())
-        for _ in range(3):
-            t = clock.now() + 1.0 / bridge.config.rate_hz
-            clock.wait_until(t)
-            exchange(clock.now())
-            bridge.tick(clock.now())
+            if progress is not None and t - last_progress >= 1.0:
+                last_progress = t
+                progress(t, bridge)
+            if flight.enabled and not bridge.enabled:
+                raise HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
+                                     f'{bridge.failsafe}')
+        flight.land()
     finally:
         bridge.shutdown(clock.now())
         bridge.link.close()
@@ -197,30 +162,33 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     return rows, bridge, vehicle
 
 
-def run_from_args(scenario, duration, path, url=None, arm=False):
+def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
+                  setpoint_steps=(), progress=None, flight_mode=None):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
-    The bridge and vehicle sections of the params file apply (pvtol_bridge,
-    pvtol_mavlink_vehicle); errors become ParamError so the command line reports them.
+    The bridge section comes from ``bridge_path`` (default ``path``), the vehicle
+    simulator's from ``path``; errors become ParamError so the command line reports
+    them.
     """
     from pvtol_bridge.link import LinkError
-    from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME as BRIDGE_NODE
+    from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE
     from pvtol_control.paramspec import load_params_file
-    bridge_values = load_params_file(path, BRIDGE_NODE, BRIDGE_PARAMS)
-    if url is None:
-        bridge_values.pop('url')
+    bridge_values = load_params_file(bridge_path or path, BRIDGE_NODE)
+    try:
+        configs_from_params(bridge_values)
+    except ParamError as error:
+        raise ParamError(f'{bridge_path or path} [{BRIDGE_NODE}]: {error}') from None
+    bridge_values.pop('url', None)
     try:
         rows, _, _ = simulate_mavlink(scenario, duration, bridge_values, url=url, arm=arm,
-                                      realtime=True, paths=(path,))
+                                      realtime=True, paths=(path,),
+                                      handshake_timeout=120.0 if url else 15.0,
+                                      setpoint_steps=setpoint_steps, progress=progress,
+                                      flight_mode=flight_mode)
     except (HandshakeError, LinkError) as error:
         raise ParamError(f'mavlink backend: {error}') from None
     return rows
 
 
-def ccfg_timeout(scenario):
-    """Return the age beyond which the runner's controller ignores telemetry [s]."""
-    return 0.25
-
-
-__all__ = ['simulate_mavlink', 'make_bridge', 'HandshakeError', 'ParamError']
+__all__ = ['simulate_mavlink', 'make_bridge', 'HandshakeError', 'ParamError', 'MAVLINK_COLUMNS']

@@ -13,28 +13,51 @@
 # limitations under the License.
 
 """
-A MAVLink vehicle simulator: the plant model behind a UDP endpoint, like a small ArduCopter.
+A MAVLink vehicle simulator: an ArduCopter model behind a UDP endpoint.
 
-What it models (ArduCopter 4.x behaviour, from facts.md):
+It stands in for a real autopilot, so it models the autopilot (``ardupilot``: what
+ArduCopter 4.7 does with RC input, written from the firmware's source, with the SITL
+quad's constants measured on SITL) and never the bridge's own mapping: the bridge has
+to find out the truth through the protocol, as it must on a real vehicle.  What it
+models (facts.md; the firmware's source):
 
 - HEARTBEAT at 1 Hz with the armed flag and the custom mode (STABILIZE 0, ACRO 1,
   LAND 9), autopilot ARDUPILOTMEGA;
-- RC_CHANNELS_OVERRIDE accepted only from ``gcs_system_id`` (SYSID_MYGCS) and
+- RC_CHANNELS_OVERRIDE accepted only from ``gcs_system_id`` (MAV_GCS_SYSID) and
   addressed to it or to 0; 65535 ignores a channel (1-8), 0 releases it; on 9-18 0 and
   65535 ignore and 65534 releases; each override expires after ``rc_override_time``
-  (RC_OVERRIDE_TIME: 0 disables overrides, -1 never expires);
+  (RC_OVERRIDE_TIME: 0 disables overrides, -1 never expires) and takes effect
+  ``rc_latency`` after it arrives;
 - no RC receiver: once the overrides have expired the vehicle has no RC input, and
   after ``rc_fs_timeout`` more (RC_FS_TIMEOUT) the radio failsafe switches to LAND,
-  which descends at ``land_speed`` with the pitch levelled and disarms on the ground;
-- COMMAND_LONG: arm/disarm (400; arming refused unless the throttle input is at
-  minimum, disarming refused in the air unless forced with 21196), SET_MESSAGE_INTERVAL
-  (511), DO_SET_MODE (176, custom modes 0, 1, 9) and NAV_LAND (21), each acknowledged;
-- ATTITUDE and LOCAL_POSITION_NED only at the requested intervals (none by default,
-  like SRn_ rates of 0), in NED/FRD: pitch is nose-up positive, so it is -pitch of ROS;
-  the vehicle flies along the heading ``yaw``;
-- the inverse RC mapping: PWM to sticks to (u1, u2) through ``pvtol_bridge.rc_mapping``,
-  the same module the bridge encodes with;
+  which descends at ``land_speed`` with the attitude levelled and disarms on the
+  ground;
+- the sticks through the firmware: STABILIZE lean angles behind the attitude loop's
+  lag, ACRO rates with expo and the trainer's levelling, the throttle curve around
+  MOT_THST_HOVER (``mot_thst_hover``, 0.39 as in copter.parm) while the true hover is
+  ``hover_throttle`` (0.361, measured on SITL) and is never learned, angle boost in
+  STABILIZE, dead zones, spool-up;
+- the attitude the autopilot reports (and flies by) is off the true one by a small
+  bias, as SITL's is: hovering still it shows 0.05 degrees of pitch and 0.06 of roll;
+- on the ground the attitude is held level and the vehicle in place (on its legs);
+  taking off, it creeps through a ``ground_zone`` before it flies free, as SITL's quad
+  does; in the air a linear drag slows the horizontal motion and the climb;
+- the out-of-plane axis: roll moves the vehicle across the plane, with a small
+  constant ``cross_disturbance`` and a random walk ``cross_gust``, so with its roll
+  channel left alone the vehicle drifts sideways as SITL did;
+- COMMAND_LONG: arm/disarm (400; arming refused unless the throttle reads zero,
+  disarming refused in the air unless forced with 21196), SET_MESSAGE_INTERVAL (511),
+  DO_SET_MODE (176: 0, 1, 9) and NAV_LAND (21), each acknowledged;
+- PARAM_REQUEST_READ answered with PARAM_VALUE for the parameters it models;
+- ATTITUDE, LOCAL_POSITION_NED and EXTENDED_SYS_STATE (landed or in the air) only at
+  the requested intervals (none by default,
+  like SRn_ rates of 0), in NED/FRD, with small noise like SITL's EKF outputs; the
+  flight plane lies along the heading ``yaw``;
 - optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser.
+
+Its defaults make a bridge that trusts MOT_THST_HOVER and feeds u2 to the pitch stick
+fail the way it failed on SITL: it climbs far above the setpoint and its pitch stick
+limit-cycles (``test/test_vehicle_adapter.py`` keeps that so).
 
 Pure timing: ``poll(now)`` and ``step(now)`` take the time from the caller, so the
 same object runs in real time (``main``) or in lockstep with the bridge, faster than
@@ -47,16 +70,16 @@ from collections import deque
 from dataclasses import dataclass
 import math
 import os
+import random
 import sys
 import time
 
-from pvtol_bridge import rc_mapping
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
-from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE, RC_MAPPING_PARAMS
 from pvtol_control import frames
 from pvtol_control.configfiles import find_config
 from pvtol_control.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
 from pvtol_control.paramspec import validate
+from pvtol_sim import ardupilot
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import Plant, SimConfig
 
@@ -66,9 +89,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
 
 NODE_NAME = 'pvtol_mavlink_vehicle'
 
-STABILIZE, ACRO, LAND = 0, 1, 9
+STABILIZE, ACRO, LAND = ardupilot.STABILIZE, ardupilot.ACRO, ardupilot.LAND
 MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND'}
 FORCE_MAGIC = 21196
+_AF = ardupilot.Airframe()
+_CP = ardupilot.CopterParams()
 
 VEHICLE_PARAMS = (
     ParamSpec('url', 'udpout:127.0.0.1:14550',
@@ -78,17 +103,64 @@ VEHICLE_PARAMS = (
     ParamSpec('component_id', 1, 'our MAVLink component id', 1, 255, read_only=True),
     ParamSpec('gcs_system_id', 255, 'overrides are accepted only from this system '
               '(SYSID_MYGCS / MAV_GCS_SYSID)', 1, 255),
+    ParamSpec('mode', 'stabilize', 'flight mode at boot (where the mode switch is)',
+              choices=('stabilize', 'acro')),
     ParamSpec('rc_override_time', 3.0, 'RC_OVERRIDE_TIME [s]: 0 disables overrides, '
               '-1 never expires', -1.0, 120.0),
     ParamSpec('rc_fs_timeout', 1.0, 'RC_FS_TIMEOUT: radio failsafe (LAND) this long after '
               'the RC input is gone [s]', 0.1, 10.0),
+    ParamSpec('rc_latency', 0.02, 'from an override arriving to the firmware using it '
+              '(measured on SITL with the telemetry delay) [s]', 0.0, 0.5),
+    ParamSpec('rc_min', 1000, 'RCn_MIN of roll, pitch and throttle (copter.parm) [us]',
+              800, 2200),
+    ParamSpec('rc_trim', 1500, 'RCn_TRIM of roll and pitch [us]', 800, 2200),
+    ParamSpec('rc_max', 2000, 'RCn_MAX of roll, pitch and throttle [us]', 800, 2200),
+    ParamSpec('rc_dead_zone', 20, 'RC1_DZ and RC2_DZ (roll, pitch) [us]', 0, 400),
+    ParamSpec('throttle_dead_zone', 30, 'RC3_DZ [us]', 0, 400),
+    ParamSpec('mot_thst_hover', _CP.mot_thst_hover,
+              'MOT_THST_HOVER: the mid stick of the throttle curve (never learned in manual '
+              'modes)', 0.1, 0.9),
+    ParamSpec('hover_throttle', _AF.hover_throttle,
+              'the throttle output that really hovers (SITL quad: 0.361)', 0.1, 0.9),
+    ParamSpec('angle_max_deg', _CP.angle_max_cd / 100.0, 'ANGLE_MAX [deg]', 10.0, 80.0),
+    ParamSpec('acro_trainer', _CP.acro_trainer, 'ACRO_TRAINER (0 off, 1, 2 limited)', 0, 2),
+    ParamSpec('rate_tau', _AF.rate_tau, 'closed rate loop time constant (SITL: 0.025) [s]',
+              0.001, 1.0),
+    ParamSpec('thrust_tau', _AF.thrust_tau, 'thrust lag behind the throttle output [s]',
+              0.001, 1.0),
+    ParamSpec('loop_rate_hz', 400.0, 'the firmware loop and physics rate (SCHED_LOOP_RATE) '
+              '[Hz]', 50.0, 2000.0, read_only=True),
+    ParamSpec('ahrs_pitch_bias_deg', 0.05, 'the attitude the autopilot reports less the true '
+              'one, pitch (SITL quad: calibrate finds it hovering still at +0.05) [deg]',
+              -5.0, 5.0),
+    ParamSpec('ahrs_roll_bias_deg', 0.06, 'the same for roll (SITL quad: +0.06) [deg]',
+              -5.0, 5.0),
+    ParamSpec('drag', 0.4, 'linear drag on the horizontal velocities (SITL quad: about '
+              '0.4) [1/s]', 0.0, 10.0),
+    ParamSpec('vertical_drag', 0.25, 'linear drag on the climb rate (SITL quad: 0.24 '
+              'fitted by calibrate to +-0.5 m/s climbs; 0.36 in the decay of a 3 m/s climb) '
+              '[1/s]', 0.0, 10.0),
+    ParamSpec('ground_zone', 0.13, 'height below which a vehicle that took off creeps before '
+              'it flies free (SITL quad: 0.13) [m]', 0.0, 1.0),
+    ParamSpec('ground_spring', 4.0, 'in the ground zone: downward pull per metre of height '
+              '(SITL quad: 4) [1/s^2]', 0.0, 100.0),
+    ParamSpec('ground_damping', 6.0, 'in the ground zone: damping of the climb rate (SITL '
+              'quad: 6) [1/s]', 0.0, 100.0),
+    ParamSpec('cross_disturbance', 0.01,
+              'constant acceleration across the flight plane [m/s^2]', -5.0, 5.0),
+    ParamSpec('cross_gust', 0.01,
+              'random walk of the cross-plane acceleration [m/s^2/sqrt(s)]', 0.0, 5.0),
+    ParamSpec('velocity_noise', 0.005, 'std of the telemetry velocity noise [m/s]', 0.0, 1.0),
+    ParamSpec('position_noise', 0.002, 'std of the telemetry position noise [m]', 0.0, 1.0),
+    ParamSpec('attitude_noise', 0.0005, 'std of the telemetry attitude noise [rad]', 0.0, 0.1),
     ParamSpec('yaw', 0.0, 'heading of the flight plane (NED yaw) [rad]', -math.pi, math.pi),
     ParamSpec('land_speed', 0.5, 'LAND descent rate (LAND_SPEED) [m/s]', 0.05, 5.0),
     ParamSpec('heartbeat_rate_hz', 1.0, 'heartbeat rate [Hz]', 0.1, 50.0),
+    ParamSpec('seed', 1, 'seed of the noise and disturbance', 0, 2**31 - 1),
     ParamSpec('signing_key_file', '', 'MAVLink 2 signing key file; empty: off', read_only=True),
     ParamSpec('signing_key_env', '', 'environment variable with the signing key; empty: off',
               read_only=True),
-) + RC_MAPPING_PARAMS
+)
 
 
 #: Field defaults come from the parameter table, their one place.
@@ -97,51 +169,118 @@ _DEFAULT = defaults(VEHICLE_PARAMS)
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """The simulated autopilot's settings (see ``VEHICLE_PARAMS``)."""
+    """The simulated autopilot's MAVLink settings (see ``VEHICLE_PARAMS``)."""
 
     system_id: int = _DEFAULT['system_id']
     component_id: int = _DEFAULT['component_id']
     gcs_system_id: int = _DEFAULT['gcs_system_id']
+    mode: str = _DEFAULT['mode']
     rc_override_time: float = _DEFAULT['rc_override_time']
     rc_fs_timeout: float = _DEFAULT['rc_fs_timeout']
+    rc_latency: float = _DEFAULT['rc_latency']
+    loop_rate_hz: float = _DEFAULT['loop_rate_hz']
+    ahrs_pitch_bias_deg: float = _DEFAULT['ahrs_pitch_bias_deg']
+    ahrs_roll_bias_deg: float = _DEFAULT['ahrs_roll_bias_deg']
+    drag: float = _DEFAULT['drag']
+    vertical_drag: float = _DEFAULT['vertical_drag']
+    ground_zone: float = _DEFAULT['ground_zone']
+    ground_spring: float = _DEFAULT['ground_spring']
+    ground_damping: float = _DEFAULT['ground_damping']
+    cross_disturbance: float = _DEFAULT['cross_disturbance']
+    cross_gust: float = _DEFAULT['cross_gust']
+    velocity_noise: float = _DEFAULT['velocity_noise']
+    position_noise: float = _DEFAULT['position_noise']
+    attitude_noise: float = _DEFAULT['attitude_noise']
     yaw: float = _DEFAULT['yaw']
     land_speed: float = _DEFAULT['land_speed']
     heartbeat_rate_hz: float = _DEFAULT['heartbeat_rate_hz']
+    seed: int = _DEFAULT['seed']
+
+
+def firmware_from_values(values):
+    """Return the (CopterParams, Airframe) of validated vehicle parameter ``values``."""
+    centred = ardupilot.RcChannel(values['rc_min'], values['rc_trim'], values['rc_max'],
+                                  values['rc_dead_zone'])
+    throttle = ardupilot.RcChannel(values['rc_min'], values['rc_min'], values['rc_max'],
+                                   values['throttle_dead_zone'])
+    for name, ch in (('roll/pitch', centred), ('throttle', throttle)):
+        if not ch.low < ch.trim + ch.dead_zone < ch.high and name != 'throttle':
+            raise ParamError(f'{name}: rc_trim and rc_dead_zone do not fit in rc_min..rc_max')
+        if not ch.low + ch.dead_zone < ch.high:
+            raise ParamError(f'{name}: the dead zone covers rc_min..rc_max')
+    params = ardupilot.CopterParams(
+        roll=centred, pitch=centred, throttle=throttle,
+        mot_thst_hover=values['mot_thst_hover'], angle_max_cd=values['angle_max_deg'] * 100.0,
+        acro_trainer=values['acro_trainer'])
+    airframe = ardupilot.Airframe(hover_throttle=values['hover_throttle'],
+                                  rate_tau=values['rate_tau'],
+                                  thrust_tau=values['thrust_tau'])
+    return params, airframe
 
 
 class Vehicle:
     """The simulated autopilot and plant, stepped by the caller's clock."""
 
-    def __init__(self, config, mapping, sim_config, link, now=0.0):
+    ROLL, PITCH, THROTTLE = 1, 2, 3   #: RCMAP defaults
+
+    def __init__(self, config, firmware, sim_config, link, now=0.0):
         self.config = config
-        self.mapping = mapping
+        params, airframe = firmware
+        self.copter = ardupilot.ArduCopter(params, airframe)
+        self.copter.mode = ACRO if config.mode == 'acro' else STABILIZE
         self.sim = sim_config
         self.link = link
         self.plant = Plant(sim_config)
-        self.h = 1.0 / sim_config.physics_rate_hz
+        self.h = 1.0 / config.loop_rate_hz
         self.boot = now
         self.now = now
-        self.paused = False          #: hold the physics (the runner does while arming)
-        self.armed = False
-        self.mode = STABILIZE if mapping.pitch_mapping == 'direct' else ACRO
         self.failsafe = ''
         self.statustexts = []
         self.accepted_overrides = 0
         self.rejected_overrides = 0
         self.commands = []           #: (time, command id, result) of each COMMAND_LONG
-        self.override_log = deque(maxlen=5000)   #: (time, sender system id, 18 values)
+        self.override_log = deque(maxlen=10000)   #: (time, sender system id, 18 values)
+        self.param_requests = 0
+        self._pending = deque()      #: (apply time, channel, pwm or 0)
         self._overrides = {}         #: channel -> (pwm, time set)
         self._rc_lost_since = None
         self._intervals = {}         #: message name -> interval [s]
         self._last_sent = {}
-        self._last_heartbeat = None
         self._physics_time = now
+        self._rng = random.Random(config.seed)
+        self._cross = [0.0, 0.0]     #: cross-plane position, velocity [m, m/s]
+        self._roll = [0.0, 0.0]      #: roll, roll rate [rad, rad/s] (FRD)
+        self._gust = 0.0
+        self._creeping = True
+        self._landed_since = None
         self.u = (0.0, 0.0)
+
+    @property
+    def armed(self):
+        """Whether the motors are armed."""
+        return self.copter.armed
+
+    @property
+    def mode(self):
+        """Return the firmware's flight mode number."""
+        return self.copter.mode
+
+    def ahrs_attitude(self):
+        """Return the (roll, pitch) [rad, FRD] the autopilot believes: true plus its bias."""
+        cfg = self.config
+        pitch = self.plant.state[4]
+        return (self._roll[0] + math.radians(cfg.ahrs_roll_bias_deg),
+                -pitch + math.radians(cfg.ahrs_pitch_bias_deg))
+
+    def cross_state(self):
+        """Return the cross-plane (position, velocity, roll) [m, m/s, rad]."""
+        return self._cross[0], self._cross[1], self._roll[0]
 
     # ------------------------------------------------------------- RC input
 
     def rc(self, channel, now):
         """Return the override PWM of ``channel`` in force at ``now``, or None."""
+        self._apply_pending(now)
         entry = self._overrides.get(channel)
         timeout = self.config.rc_override_time
         if entry is None or timeout == 0.0:
@@ -150,6 +289,14 @@ class Vehicle:
         if timeout > 0.0 and now - t >= timeout:
             return None
         return pwm
+
+    def _apply_pending(self, now):
+        while self._pending and self._pending[0][0] <= now + 1e-12:
+            t, channel, pwm = self._pending.popleft()
+            if pwm == 0:
+                self._overrides.pop(channel, None)
+            else:
+                self._overrides[channel] = (pwm, t)
 
     def _override(self, msg, now):
         cfg = self.config
@@ -169,10 +316,7 @@ class Vehicle:
                 if value in (0, 65535):
                     continue
                 pwm = 0 if value == 65534 else value
-            if pwm == 0:
-                self._overrides.pop(i, None)
-            else:
-                self._overrides[i] = (pwm, now)
+            self._pending.append((now + cfg.rc_latency, i, pwm))
 
     # ------------------------------------------------------------- commands
 
@@ -190,7 +334,8 @@ class Vehicle:
             result = self._arm(msg.param1 > 0.5, msg.param2 == FORCE_MAGIC, now)
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             names = {mavlink.MAVLINK_MSG_ID_ATTITUDE: 'ATTITUDE',
-                     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 'LOCAL_POSITION_NED'}
+                     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 'LOCAL_POSITION_NED',
+                     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 'EXTENDED_SYS_STATE'}
             name = names.get(int(msg.param1)) if math.isfinite(msg.param1) else None
             if name is None or not math.isfinite(msg.param2):
                 result = mavlink.MAV_RESULT_UNSUPPORTED
@@ -211,41 +356,60 @@ class Vehicle:
         self.commands.append((now, c, result))
         self.link.send(mavlink.MAVLink_command_ack_message(c, result))
 
+    def _param(self, msg):
+        name = msg.param_id
+        if isinstance(name, bytes):
+            name = name.decode('ascii', errors='replace')
+        name = name.rstrip('\x00')
+        if msg.target_system not in (0, self.config.system_id):
+            return
+        values = self.copter.params.param_values((self.ROLL, self.PITCH, self.THROTTLE))
+        values['MAV_GCS_SYSID'] = float(self.config.gcs_system_id)
+        values['RC_OVERRIDE_TIME'] = self.config.rc_override_time
+        if name not in values:
+            return
+        self.param_requests += 1
+        names = sorted(values)
+        self.link.send(mavlink.MAVLink_param_value_message(
+            name.encode('ascii'), values[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names),
+            names.index(name)))
+
     def _set_mode(self, mode, why):
         if mode not in MODE_NAMES:
             return False
-        if mode != self.mode:
-            self.mode = mode
+        if mode != self.copter.mode:
+            self.copter.set_mode(mode, self.ahrs_attitude())
             self._text(f'Mode {MODE_NAMES[mode]} ({why})')
         return True
 
     def _on_ground(self):
-        _, vx, z, vz, _, _ = self.plant.ros_state()
+        _, _, z, vz, _, _ = self.plant.ros_state()
         return z <= 0.02 and abs(vz) < 0.1
 
     def _arm(self, arm, force, now):
+        copter = self.copter
         if not arm:
-            if not self.armed:
+            if not copter.armed:
                 return mavlink.MAV_RESULT_ACCEPTED
             if not (force or self._on_ground()):
                 self._text('Disarm: vehicle is flying', mavlink.MAV_SEVERITY_WARNING)
                 return mavlink.MAV_RESULT_DENIED
-            self.armed = False
+            copter.armed = False
             self._text('Disarming motors')
             return mavlink.MAV_RESULT_ACCEPTED
-        if self.armed:
+        if copter.armed:
             return mavlink.MAV_RESULT_ACCEPTED
-        if self.mode == LAND:
+        if copter.mode == LAND:
             self._text('Arm: Mode not armable', mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_DENIED
-        throttle = self.rc(self.mapping.throttle.number, now)
+        throttle = self.rc(self.THROTTLE, now)
         if throttle is None:
             self._text('PreArm: no RC input (throttle)', mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_DENIED
-        if rc_mapping.throttle_stick(self.mapping.throttle, throttle) > 0.0:
+        if ardupilot.throttle_control_in(copter.params.throttle, throttle) > 0:
             self._text('Arm: Throttle too high', mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_DENIED
-        self.armed = True
+        copter.armed = True
         self.failsafe = ''
         self._rc_lost_since = None
         self._text('Arming motors')
@@ -263,50 +427,86 @@ class Vehicle:
                     self.link.pin(address)
             elif kind == 'COMMAND_LONG':
                 self._command(msg, now)
+            elif kind == 'PARAM_REQUEST_READ':
+                self._param(msg)
 
-    def _control(self, now):
-        if not self.armed:
-            return 0.0, 0.0
-        _, _, _, vz, pitch, rate = self.plant.ros_state()
-        if self.mode != LAND:
-            m = self.mapping
-            throttle = self.rc(m.throttle.number, now)
-            if throttle is None:
-                if self._rc_lost_since is None:
-                    self._rc_lost_since = now
-                if now - self._rc_lost_since >= self.config.rc_fs_timeout:
-                    self.failsafe = 'radio'
-                    self._set_mode(LAND, 'Radio Failsafe')
-                if self.mode == LAND:
-                    return self._control(now)
-                return 0.0, 0.0
+    def _rc_inputs(self, now):
+        """Return (roll, pitch, throttle) PWM in force, handling the radio failsafe."""
+        throttle = self.rc(self.THROTTLE, now)
+        if throttle is None and self.copter.armed and self.copter.mode != LAND:
+            if self._rc_lost_since is None:
+                self._rc_lost_since = now
+            if now - self._rc_lost_since >= self.config.rc_fs_timeout:
+                self.failsafe = 'radio'
+                self._set_mode(LAND, 'Radio Failsafe')
+        elif throttle is not None:
             self._rc_lost_since = None
-            pitch_pwm = self.rc(m.pitch.number, now)
-            sticks = rc_mapping.from_pwm(m, throttle, m.pitch.trim if pitch_pwm is None
-                                         else pitch_pwm)
-            return rc_mapping.decode(m, sticks, rate)
-        if self._on_ground():
-            self.armed = False
-            self._text('Land complete: disarmed')
-            return 0.0, 0.0
-        u2 = -4.0 * pitch - 4.0 * rate
-        climb = -self.config.land_speed - vz
-        u1 = (1.0 + 2.0 * climb / frames.GRAVITY) / max(math.cos(pitch), 0.5)
-        return u1, u2
+        return (self.rc(self.ROLL, now), self.rc(self.PITCH, now), throttle)
+
+    def _physics(self, t):
+        copter = self.copter
+        _, _, z, vz, pitch, rate = self.plant.ros_state()
+        roll, roll_rate = self._roll
+        land = None
+        if copter.mode == LAND and copter.armed:
+            if not self._on_ground():
+                self._landed_since = None
+            elif self._landed_since is None:
+                self._landed_since = t
+            elif t - self._landed_since > 1.0:    # the land detector's second
+                copter.armed = False
+                self._landed_since = None
+                self._text('Land complete: disarmed')
+            climb = -self.config.land_speed - vz
+            land = copter.airframe.hover_throttle * (1.0 + 2.0 * climb / frames.GRAVITY)
+        rc = self._rc_inputs(t)
+        thrust, pitch_acc, roll_acc = copter.update(self.h, rc, self.ahrs_attitude(),
+                                                    (roll_rate, -rate), land)
+        if not (math.isfinite(thrust) and math.isfinite(pitch_acc) and math.isfinite(roll_acc)):
+            thrust, pitch_acc, roll_acc = 0.0, 0.0, 0.0
+        u1 = thrust * math.cos(roll)
+        self.u = (u1, -pitch_acc)
+        self.plant.command(self.plant.t, u1, -pitch_acc)
+        self.plant.advance(self.h)
+        cfg = self.config
+        h = self.h
+        airborne = z > 0.0 or thrust * math.cos(pitch) * math.cos(roll) > 1.0
+        xp, vxp, yp, vyp, th, w = self.plant.state
+        if not airborne and yp <= 0.0:
+            # on its legs: the ground holds the attitude level and the vehicle in place
+            th, w, vxp = 0.0, 0.0, 0.0
+            self._roll = [0.0, 0.0]
+            self._creeping = True
+        else:
+            vxp *= math.exp(-cfg.drag * h)
+            vyp *= math.exp(-cfg.vertical_drag * h)
+            height = yp * frames.GRAVITY
+            if self._creeping and height < cfg.ground_zone:
+                # SITL's quad creeps off the ground before it flies free (measured)
+                vyp -= (cfg.ground_spring * height + cfg.ground_damping * vyp
+                        * frames.GRAVITY) * h / frames.GRAVITY
+            else:
+                self._creeping = False
+        self.plant.state = (xp, vxp, yp, vyp, th, w)
+        # the cross-plane axis: roll tilts the thrust across the plane
+        self._gust += cfg.cross_gust * math.sqrt(h) * self._rng.gauss(0.0, 1.0)
+        self._gust *= math.exp(-h / 20.0)
+        if airborne:
+            accel = (frames.GRAVITY * thrust * math.sin(roll) * math.cos(pitch)
+                     + cfg.cross_disturbance + self._gust - cfg.drag * self._cross[1])
+            self._roll[1] += roll_acc * h
+            self._roll[0] += self._roll[1] * h
+            self._cross[1] += accel * h
+            self._cross[0] += self._cross[1] * h
+        else:
+            self._cross[1] = 0.0
 
     def step(self, now):
-        """Advance the physics to ``now`` and send the heartbeat and telemetry due."""
+        """Advance the firmware and physics to ``now``; send the heartbeat and telemetry due."""
         self.now = now
         while self._physics_time + self.h <= now + 1e-9:
             self._physics_time += self.h
-            if self.paused:
-                continue
-            u1, u2 = self._control(self._physics_time)
-            if not (math.isfinite(u1) and math.isfinite(u2)):
-                u1, u2 = 0.0, 0.0
-            self.u = (u1, u2)
-            self.plant.command(self.plant.t, u1, u2)
-            self.plant.advance(self.h)
+            self._physics(self._physics_time)
         self._send_due(now)
 
     def _due(self, name, interval, now):
@@ -317,9 +517,13 @@ class Vehicle:
             else last + interval
         return True
 
+    def _noise(self, std):
+        return self._rng.gauss(0.0, std) if std > 0.0 else 0.0
+
     def _send_due(self, now):
+        cfg = self.config
         boot_ms = int((now - self.boot) * 1000.0) & 0xFFFFFFFF
-        if self._due('HEARTBEAT', 1.0 / self.config.heartbeat_rate_hz, now):
+        if self._due('HEARTBEAT', 1.0 / cfg.heartbeat_rate_hz, now):
             base = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
                     | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
                     | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
@@ -330,16 +534,32 @@ class Vehicle:
                 self.mode, mavlink.MAV_STATE_ACTIVE if self.armed
                 else mavlink.MAV_STATE_STANDBY, 3))
         x, vx, z, vz, pitch, rate = self.plant.ros_state()
-        yaw = self.config.yaw
+        yc, vyc = self._cross
+        roll, roll_rate = self._roll
+        yaw = cfg.yaw
         interval = self._intervals.get('ATTITUDE')
+        an = cfg.attitude_noise
         if interval is not None and self._due('ATTITUDE', interval, now):
+            roll, pitch_frd = self.ahrs_attitude()
             self.link.send(mavlink.MAVLink_attitude_message(
-                boot_ms, 0.0, -pitch, yaw, 0.0, -rate, 0.0))
+                boot_ms, roll + self._noise(an), pitch_frd + self._noise(an), yaw,
+                roll_rate + self._noise(an), -rate + self._noise(an), 0.0))
+        interval = self._intervals.get('EXTENDED_SYS_STATE')
+        if interval is not None and self._due('EXTENDED_SYS_STATE', interval, now):
+            landed = self._on_ground() and (not self.armed or self.copter.output
+                                            < 0.5 * self.copter.airframe.hover_throttle)
+            self.link.send(mavlink.MAVLink_extended_sys_state_message(
+                mavlink.MAV_VTOL_STATE_MC, mavlink.MAV_LANDED_STATE_ON_GROUND if landed
+                else mavlink.MAV_LANDED_STATE_IN_AIR))
         interval = self._intervals.get('LOCAL_POSITION_NED')
         if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
+            pn, vn = cfg.position_noise, cfg.velocity_noise
+            x, yc, z = x + self._noise(pn), yc + self._noise(pn), z + self._noise(pn)
+            vx, vyc, vz = vx + self._noise(vn), vyc + self._noise(vn), vz + self._noise(vn)
             self.link.send(mavlink.MAVLink_local_position_ned_message(
-                boot_ms, x * c, x * s, -z, vx * c, vx * s, -vz))
+                boot_ms, x * c - yc * s, x * s + yc * c, -z, vx * c - vyc * s,
+                vx * s + vyc * c, -vz))
 
 
 # ----------------------------------------------------------------- building
@@ -349,15 +569,13 @@ def vehicle_params(paths=(), overrides=None):
     """
     Return validated (vehicle values, SimConfig) from params files and explicit overrides.
 
-    The RC mapping is read from the ``pvtol_bridge`` section (so the simulated
-    autopilot matches the bridge), then the ``pvtol_mavlink_vehicle`` section, then
-    ``overrides``; the plant from the ``pvtol_sim`` section.
+    The firmware and MAVLink settings come from the ``pvtol_mavlink_vehicle`` section,
+    then ``overrides``; the plant (initial state, coupling) from the ``pvtol_sim``
+    section.  Nothing is read from the bridge's section: the simulated autopilot does
+    not know how the bridge was configured, as a real one does not.
     """
-    mapping_names = {s.name for s in RC_MAPPING_PARAMS}
     values, sim_values = {}, {}
     for path in paths:
-        bridge = load_params_file(path, BRIDGE_NODE)
-        values.update({k: v for k, v in bridge.items() if k in mapping_names})
         values.update(load_params_file(path, NODE_NAME))
         sim_values.update(load_params_file(path, SIM_NODE))
     values.update(overrides or {})
@@ -369,27 +587,27 @@ def vehicle_params(paths=(), overrides=None):
 
 def make_vehicle(values, sim, link=None, now=0.0):
     """Build a Vehicle (and its link from ``values['url']`` unless given)."""
-    try:
-        mapping = rc_mapping.RcMapping.from_params(values)
-    except ValueError as error:
-        raise ParamError(str(error)) from None
+    firmware = firmware_from_values(values)
     config = build(VehicleConfig, VEHICLE_PARAMS, values)
     if link is None:
         key = load_signing_key(values['signing_key_file'], values['signing_key_env'])
         link = MavlinkLink(values['url'], config.system_id, config.component_id,
                            signing_key=key)
-    return Vehicle(config, mapping, sim, link, now)
+    return Vehicle(config, firmware, sim, link, now)
 
 
 def build_parser():
     """Build the command line parser."""
     parser = argparse.ArgumentParser(
         prog='python -m pvtol_sim.mavlink_vehicle',
-        description='A simulated ArduCopter-like vehicle (the PVTOL plant) behind MAVLink.')
+        description='A simulated ArduCopter (the stick handling of the firmware and the '
+                    'PVTOL plant) behind MAVLink.')
     parser.add_argument('--params-file', action='append', default=[],
-                        help='ROS 2 params file (repeatable): sections pvtol_sim, '
-                             'pvtol_bridge (RC mapping) and pvtol_mavlink_vehicle')
+                        help='ROS 2 params file (repeatable): sections pvtol_sim (plant) and '
+                             'pvtol_mavlink_vehicle (firmware, MAVLink)')
     parser.add_argument('--url', default=None, help='pymavlink URL (default: the parameter)')
+    parser.add_argument('--mode', choices=('stabilize', 'acro'), default=None,
+                        help='flight mode at boot (default: the parameter)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='stop after this many seconds (default: run until Ctrl-C)')
     return parser
@@ -400,20 +618,25 @@ def main(args=None):
     opts = build_parser().parse_args(args)
     try:
         paths = [find_config(p) for p in opts.params_file]
-        values, sim = vehicle_params(paths, {'url': opts.url} if opts.url else None)
+        overrides = {}
+        if opts.url:
+            overrides['url'] = opts.url
+        if opts.mode:
+            overrides['mode'] = opts.mode
+        values, sim = vehicle_params(paths, overrides)
         start = time.monotonic()
         vehicle = make_vehicle(values, sim, now=0.0)
     except (ParamError, LinkError, FileNotFoundError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     print(f'mavlink_vehicle: system {vehicle.config.system_id} on {values["url"]}, '
-          f'GCS {vehicle.config.gcs_system_id}', file=sys.stderr)
+          f'GCS {vehicle.config.gcs_system_id}, {MODE_NAMES[vehicle.mode]}', file=sys.stderr)
     try:
         while opts.duration <= 0.0 or time.monotonic() - start < opts.duration:
             now = time.monotonic() - start
             vehicle.poll(now)
             vehicle.step(now)
-            time.sleep(max(0.0, vehicle.h - (time.monotonic() - start - now)))
+            time.sleep(max(0.0, 0.0025 - (time.monotonic() - start - now)))
     except KeyboardInterrupt:
         pass
     finally:

@@ -1,0 +1,123 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The autopilot's own parameters: which the bridge reads at connect, and what they set.
+
+The stick mapping must invert what the firmware does, so the values that matter are the
+autopilot's, not a copy in a params file that may be stale: with
+``autopilot_params: read`` the bridge asks for these with PARAM_REQUEST_READ at connect
+and uses the answers (PARAM_VALUE) in place of its configured ones, saying on
+/diagnostics what it changed.  Enable waits until all have been read, and is refused
+with the names still missing after ``param_timeout``.
+
+ArduCopter (names of 4.x; RCn for the configured channels):
+
+==================  ===========================  =========================================
+bridge parameter    autopilot parameter          conversion
+==================  ===========================  =========================================
+hover_throttle      MOT_THST_HOVER               (seed of the estimate; curve's mid stick)
+throttle_min, ...   RCn_MIN, RCn_MAX, RCn_DZ,    as is (RCn_TRIM for pitch and roll)
+                    RCn_REVERSED
+angle_max           ANGLE_MAX                    centidegrees -> rad
+angle_boost         ATC_ANGLE_BOOST              != 0
+rate_max            ACRO_RP_RATE                 deg/s -> rad/s
+rate_expo           ACRO_RP_EXPO                 as is
+level_gain          ACRO_BAL_PITCH, ACRO_TRAINER ACRO_BAL_PITCH if ACRO_TRAINER != 0, else 0
+==================  ===========================  =========================================
+
+ACRO_THR_MID, when positive, replaces MOT_THST_HOVER as the curve's mid stick in ACRO
+(``ModeAcro::throttle_hover``); it is read too.  PX4: MPC_THR_HOVER (hover_throttle)
+and MPC_MAN_TILT_MAX (angle_max, degrees).  Pure: dicts in, dicts out.
+"""
+
+import math
+
+from pvtol_control.paramspec import ParamError, validate
+
+
+def wanted(profile, values):
+    """Return the autopilot parameter names to read for ``profile`` and the bridge ``values``."""
+    if profile == 'px4':
+        return ('MPC_THR_HOVER', 'MPC_MAN_TILT_MAX')
+    names = ['MOT_THST_HOVER', 'ANGLE_MAX', 'ATC_ANGLE_BOOST', 'ACRO_RP_RATE', 'ACRO_RP_EXPO',
+             'ACRO_BAL_PITCH', 'ACRO_TRAINER', 'ACRO_THR_MID']
+    t = values['throttle_channel']
+    names += [f'RC{t}_{k}' for k in ('MIN', 'MAX', 'DZ', 'REVERSED')]
+    for axis in ('pitch', 'roll'):
+        n = values[f'{axis}_channel']
+        names += [f'RC{n}_{k}' for k in ('MIN', 'TRIM', 'MAX', 'DZ', 'REVERSED')]
+    return tuple(names)
+
+
+def _conversions(profile, values):
+    """Map autopilot name -> (bridge name, convert(read) -> value)."""
+    if profile == 'px4':
+        return {'MPC_THR_HOVER': ('hover_throttle', float),
+                'MPC_MAN_TILT_MAX': ('angle_max', lambda v: math.radians(v))}
+    out = {'MOT_THST_HOVER': ('hover_throttle', float),
+           'ANGLE_MAX': ('angle_max', lambda v: math.radians(v / 100.0)),
+           'ATC_ANGLE_BOOST': ('angle_boost', lambda v: v != 0.0),
+           'ACRO_RP_RATE': ('rate_max', lambda v: math.radians(v)),
+           'ACRO_RP_EXPO': ('rate_expo', float)}
+    t = values['throttle_channel']
+    out.update({f'RC{t}_MIN': ('throttle_min', round), f'RC{t}_MAX': ('throttle_max', round),
+                f'RC{t}_DZ': ('throttle_dead_zone', round),
+                f'RC{t}_REVERSED': ('throttle_reversed', lambda v: v != 0.0)})
+    for axis in ('pitch', 'roll'):
+        n = values[f'{axis}_channel']
+        for kind in ('MIN', 'TRIM', 'MAX'):
+            out[f'RC{n}_{kind}'] = (f'{axis}_{kind.lower()}', round)
+        out[f'RC{n}_DZ'] = (f'{axis}_dead_zone', round)
+        out[f'RC{n}_REVERSED'] = (f'{axis}_reversed', lambda v: v != 0.0)
+    return out
+
+
+def apply(profile, specs, values, read):
+    """
+    Return (values with the autopilot's parameters in force, [(name, old, new), ...]).
+
+    ``read`` maps autopilot parameter names to the floats PARAM_VALUE carried.  A value
+    the bridge would refuse (out of its range) raises ParamError naming the autopilot
+    parameter, since flying with a mapping that does not match is not safe.
+    """
+    conversions = _conversions(profile, values)
+    proposed = dict(values)
+    sources = {}
+    for name, value in read.items():
+        if name not in conversions or not math.isfinite(value):
+            continue
+        target, convert = conversions[name]
+        proposed[target] = convert(float(f'{value:.7g}'))   # PARAM_VALUE is a float32
+        sources[target] = name
+    if profile != 'px4' and 'ACRO_TRAINER' in read and 'ACRO_BAL_PITCH' in read:
+        proposed['level_gain'] = (float(read['ACRO_BAL_PITCH'])
+                                  if read['ACRO_TRAINER'] != 0.0 else 0.0)
+        sources['level_gain'] = 'ACRO_BAL_PITCH/ACRO_TRAINER'
+    for name in ('angle_max', 'rate_max', 'rate_expo', 'hover_throttle', 'level_gain'):
+        if name in sources and isinstance(proposed[name], int):
+            proposed[name] = float(proposed[name])
+    try:
+        merged = validate(specs, proposed)
+    except ParamError as error:
+        raise ParamError(f"the autopilot's parameters cannot be used: {error} "
+                         f'(from {", ".join(sorted(set(sources.values())))})') from None
+    changes = [(k, values[k], merged[k]) for k in sources if merged[k] != values[k]]
+    return merged, changes
+
+
+def acro_hover(read):
+    """Return ACRO_THR_MID when it is set (positive), else None."""
+    value = read.get('ACRO_THR_MID')
+    return value if value is not None and math.isfinite(value) and value > 0.0 else None

@@ -1,0 +1,354 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The hover-thrust estimate: what throttle output holds the real vehicle up.
+
+The paper's altitude law (4)-(5) assumes u1 = thrust / weight, so u1 = 1 must mean hover.
+It has no integral action (a2 = 0.04: a thrust error of 1 % leaves z off by about
+2.5 m), and observer (66) turns the same error into a velocity bias.  A real autopilot
+in a manual-throttle mode does not know its hover throttle (ArduCopter learns
+MOT_THST_HOVER only in modes with automatic throttle; SITL hovers near 0.34 against
+copter.parm's 0.39) and the battery moves it during a flight.  So the bridge estimates
+it online, in the spirit of PX4's mc_hover_thrust_estimator, and commands
+``throttle output = u1 * hover``.
+
+Model.  With the vertical thrust command ``k`` (the throttle output, times cos(tilt)
+where the autopilot does not compensate the tilt itself) the vertical acceleration is
+``vz' = g (k b - 1) - vertical_drag vz`` with ``b = 1 / hover``; the drag term is the
+rotors' momentum drag (SITL's quad: about 0.36 /s, so a climb at 1 m/s costs as much
+as 3.7 % of thrust).  A two-state Kalman filter on ``[vz, b]`` (linear, since k is
+known) predicts with the command in force ``thrust_delay`` ago and corrects with each
+measured vz; ``b`` is a random walk, so the estimate follows slow changes (battery) and
+converges within seconds.  An innovation beyond ``gate`` sigma (an estimator reset, a
+bump) resets vz and teaches b nothing.
+
+Rules:
+
+- seeded from the autopilot's own parameter (MOT_THST_HOVER / MPC_THR_HOVER), bounded
+  to ``seed * (1 -+ bound)``;
+- on the ground it learns nothing (the vehicle cannot move), so from the ground it runs
+  a take-off search instead: the estimate starts at ``search_start * seed`` (below any
+  plausible hover, so the vehicle cannot leap) and rises by ``search_rate * seed`` per
+  second.  Lift-off is ``liftoff_height``
+  above the ground with a climb: 0.25 m, above the 0.13 m in which SITL's quad creeps
+  before it flies free (measured: at 5 % above hover it rose at 2 to 7 cm/s to
+  0.13 m, then leapt to 1.3 m/s).  The filter starts from the search value then, and
+  the climb the search leaves is stopped before the controller's u1 is passed on
+  (``thrust``);
+- frozen (vz still tracked, b kept) within ``ground_band`` of the ground, when the
+  command is saturated, or beyond ``freeze_tilt``;
+- ``enabled = False`` keeps the seed (the paper's assumption: the parameter is right).
+
+Pure: time is an argument, no clock is read.
+"""
+
+from collections import deque
+from dataclasses import dataclass
+import math
+
+GRAVITY = 9.80665
+
+
+@dataclass(frozen=True)
+class HoverConfig:
+    """Settings of the estimate (bridge parameters ``hover_*``, ``thrust_delay``)."""
+
+    enabled: bool = True
+    bound: float = 0.4            #: the estimate stays in seed * (1 -+ bound)
+    search_start: float = 0.75    #: take-off search starts at this fraction of the seed
+    search_rate: float = 0.04     #: and rises by this fraction of the seed per second
+    liftoff_height: float = 0.25  #: [m] above the ground (with a climb): airborne
+    ground_band: float = 0.15     #: [m] above the ground: frozen
+    thrust_delay: float = 0.05    #: [s] from the command to the thrust
+    vertical_drag: float = 0.3    #: [1/s] vz' = g (k b - 1) - vertical_drag vz
+    arrest_gain: float = 1.5      #: [1/s] after lift-off the climb is stopped this fast
+    drag_compensation: bool = True  #: add vertical_drag vz / g to u1 (model (2) has none)
+    gate: float = 5.0             #: innovations beyond this many sigma teach nothing
+    accel_noise: float = 0.2      #: [m/s^2/sqrt(Hz)] unmodelled vertical acceleration
+    drift: float = 0.005          #: [1/sqrt(s)] random walk of b, relative
+    velocity_noise: float = 0.02  #: [m/s] of the measured vz
+    initial_std: float = 0.1      #: relative std of the seed (in the air) or of lift-off
+    freeze_tilt: float = math.radians(35.0)
+    saturation: tuple = (0.05, 0.95)   #: throttle outputs beyond these are saturated
+
+    def __post_init__(self):
+        """Refuse settings that cannot work, with the reason."""
+        for name in ('bound', 'search_start', 'search_rate', 'liftoff_height', 'ground_band',
+                     'accel_noise', 'drift', 'velocity_noise', 'initial_std'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'hover estimate: {name} must be positive, got {value!r}')
+        if not self.bound < 1.0:
+            raise ValueError(f'hover estimate: bound {self.bound} must be below 1')
+        for name in ('thrust_delay', 'vertical_drag'):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
+                raise ValueError(f'hover estimate: {name} must not be negative')
+        if not self.ground_band < self.liftoff_height:
+            raise ValueError('hover estimate: ground_band must be below liftoff_height')
+
+
+class HoverEstimator:
+    """
+    Kalman filter on [vz, 1 / hover] with a take-off search; see the module docstring.
+
+    Call ``start`` when the bridge starts driving, ``command`` with every throttle
+    output it sends, and ``measure`` with every vertical velocity it receives.
+    ``airborne`` tells whether the vehicle has left the ground (after a start on the
+    ground; with the estimate off too), for the parts of the bridge that must not act
+    on a vehicle the ground holds.
+    """
+
+    def __init__(self, config=None, seed=0.35):
+        self.config = config or HoverConfig()
+        self.seed = seed
+        self.phase = 'idle'          #: idle, search, air, fixed
+        self.arresting = False       #: just lifted off: stopping the climb before handing over
+        self._arrest_since = None
+        self.frozen = ''             #: why b is not being updated ('' when learning)
+        self._x = [0.0, 1.0 / seed]
+        self._p = [[1.0, 0.0], [0.0, 0.0]]
+        self._t = None
+        self._commands = deque(maxlen=200)   #: (time, vertical thrust command k)
+        self._search = (0.0, 0.0)    #: (search value, time it was last advanced)
+        self._z_ground = None
+        self.airborne = True         #: False from a start on the ground until lift-off
+        self.samples = 0
+        self.outliers = 0
+
+    # ----------------------------------------------------------------- state
+
+    @property
+    def low(self):
+        """Return the lowest hover throttle the estimate may take."""
+        return self.seed * (1.0 - self.config.bound)
+
+    @property
+    def high(self):
+        """Return the highest hover throttle the estimate may take."""
+        return min(0.95, self.seed * (1.0 + self.config.bound))
+
+    def hover(self, now):
+        """Return the throttle output that is taken to hover at ``now``."""
+        if self.phase in ('idle', 'fixed'):
+            return self.seed
+        if self.phase == 'search':
+            return self._advance_search(now)
+        return 1.0 / self._x[1]
+
+    def _advance_search(self, now):
+        value, last = self._search
+        if now > last:
+            value = min(value + self.seed * self.config.search_rate * (now - last), self.high)
+            self._search = (value, now)
+        return value
+
+    def thrust(self, now, u1, vz):
+        """
+        Return the thrust to command, as a multiple of hover, for the paper's ``u1``.
+
+        In the take-off search: 1 (the search value is the command).  Just after
+        lift-off, the climb the search leaves (SITL leaps to over 1 m/s out of its
+        ground zone; the paper's soft altitude law would overshoot metres) is stopped
+        first, ``1 - arrest_gain vz / g``, until |vz| < 0.1 m/s with the estimate
+        settled (std below 0.5 % of hover; at least 1 s, at most 8 s); then
+        the controller's u1, plus ``vertical_drag vz / g`` so that the rotors' drag on
+        the climb does not reach model (2), which has none.
+        """
+        cfg = self.config
+        if self.phase == 'search':
+            return 1.0
+        if self.phase != 'air' or not math.isfinite(vz):
+            return u1
+        if self.arresting:
+            if self._arrest_since is None:
+                self._arrest_since = now
+            held = now - self._arrest_since
+            if (abs(vz) < 0.1 and held > 1.0 and self.std() < 0.005 * self.hover(now)) \
+                    or held > 8.0:
+                self.arresting = False
+            else:
+                return min(1.1, max(0.7, 1.0 - cfg.arrest_gain * vz / GRAVITY))
+        if cfg.drag_compensation:
+            return u1 + cfg.vertical_drag * max(-3.0, min(3.0, vz)) / GRAVITY
+        return u1
+
+    def std(self):
+        """Return the standard deviation of the hover estimate (0 when not estimating)."""
+        if self.phase != 'air':
+            return 0.0
+        b = self._x[1]
+        return math.sqrt(max(self._p[1][1], 0.0)) / (b * b)
+
+    # -------------------------------------------------------------- requests
+
+    def start(self, now, seed, on_ground, z, vz):
+        """
+        Start estimating at ``now`` from the autopilot's hover parameter ``seed``.
+
+        ``on_ground``: the vehicle sits on the ground (the bridge held the throttle at
+        minimum), so a take-off search runs first; otherwise the filter starts at once.
+        ``z`` [m, up] is taken as the ground height when on the ground.
+        """
+        if not (math.isfinite(seed) and 0.0 < seed < 1.0):
+            raise ValueError(f'hover seed {seed!r} must be in (0, 1)')
+        cfg = self.config
+        self.seed = seed
+        self._commands.clear()
+        self._t = now
+        self.samples = 0
+        self.frozen = ''
+        self.airborne = not on_ground
+        self._z_ground = z if on_ground else None
+        if not cfg.enabled:
+            self.phase = 'fixed'
+            return
+        if on_ground:
+            self.phase = 'search'
+            self._search = (seed * cfg.search_start, now)
+            self.frozen = 'on the ground: take-off search'
+            return
+        self._begin_filter(seed, vz)
+
+    def stop(self):
+        """Stop estimating (the bridge stopped driving)."""
+        self.phase = 'idle'
+        self.arresting = False
+
+    def _begin_filter(self, hover, vz):
+        cfg = self.config
+        b = 1.0 / hover
+        self.phase = 'air'
+        self._x = [vz, b]
+        self._p = [[cfg.velocity_noise ** 2, 0.0], [0.0, (cfg.initial_std * b) ** 2]]
+
+    # ----------------------------------------------------------------- input
+
+    def command(self, now, k):
+        """Record the vertical thrust command ``k`` (throttle output units) sent at ``now``."""
+        if math.isfinite(k):
+            self._commands.append((now, k))
+
+    @property
+    def last_command(self):
+        """Return the last vertical thrust command recorded, or None."""
+        return self._commands[-1][1] if self._commands else None
+
+    def _command_at(self, t):
+        k = None
+        for time_sent, value in self._commands:
+            if time_sent <= t:
+                k = value
+            else:
+                break
+        if k is None and self._commands:
+            k = self._commands[0][1]
+        return k
+
+    def measure(self, now, z, vz, tilt):
+        """
+        Take a vertical position ``z`` [m, up] and velocity ``vz`` [m/s, up] at ``now``.
+
+        ``tilt`` [rad] is the vehicle's tilt from vertical (for the freeze rule).
+        Non-finite samples and samples out of time order are ignored.
+        """
+        if not (math.isfinite(now) and math.isfinite(z) and math.isfinite(vz)
+                and math.isfinite(tilt)):
+            return
+        if not self.airborne:
+            height = z - self._z_ground
+            if not (height > self.config.liftoff_height and vz > 0.0):
+                return
+            self.airborne = True
+            if self.phase == 'search':
+                self._begin_filter(self.hover(now), vz)
+                self.arresting, self._arrest_since = True, None
+                self._t = now
+                self.frozen = ''
+                return
+        if self.phase != 'air':
+            return
+        if self._t is not None and now <= self._t:
+            return
+        dt = now - self._t if self._t is not None else 0.0
+        self._t = now
+        k = self._command_at(now - self.config.thrust_delay)
+        self.frozen = self._freeze_reason(z, tilt, k)
+        self._predict(dt, k if k is not None else self.hover(now))
+        self._correct(vz, learn=not self.frozen)
+        self.samples += 1
+
+    def _freeze_reason(self, z, tilt, k):
+        cfg = self.config
+        if k is None:
+            return 'no command yet'
+        if self._z_ground is not None and z - self._z_ground < cfg.ground_band:
+            return 'near the ground'
+        if abs(tilt) > cfg.freeze_tilt:
+            return 'tilted'
+        if not cfg.saturation[0] < k < cfg.saturation[1]:
+            return 'throttle saturated'
+        return ''
+
+    # ---------------------------------------------------------------- filter
+
+    def _predict(self, dt, k):
+        if dt <= 0.0:
+            return
+        cfg = self.config
+        vz, b = self._x
+        a = 1.0 - cfg.vertical_drag * dt           # d vz+ / d vz
+        f = GRAVITY * k * dt                       # d vz+ / d b
+        self._x = [a * vz + GRAVITY * (k * b - 1.0) * dt, b]
+        (p00, p01), (p10, p11) = self._p
+        # P = F P F^T + Q with F = [[a, f], [0, 1]]
+        n00 = a * a * p00 + a * f * (p10 + p01) + f * f * p11 + cfg.accel_noise ** 2 * dt
+        n01 = a * p01 + f * p11
+        n11 = p11 + (cfg.drift * b) ** 2 * dt
+        self._p = [[n00, n01], [n01, n11]]
+
+    def _correct(self, vz_measured, learn):
+        cfg = self.config
+        (p00, p01), (_, p11) = self._p
+        r = cfg.velocity_noise ** 2
+        s = p00 + r
+        innovation = vz_measured - self._x[0]
+        if innovation * innovation > cfg.gate * cfg.gate * s:
+            # an outlier (an estimator reset, a bump): take the measured vz, learn nothing
+            self._x = [vz_measured, self._x[1]]
+            self._p = [[r, 0.0], [0.0, p11]]
+            self.outliers += 1
+            return
+        k0 = p00 / s
+        k1 = p01 / s if learn else 0.0
+        vz = self._x[0] + k0 * innovation
+        b = self._x[1] + k1 * innovation
+        b_low, b_high = 1.0 / self.high, 1.0 / self.low
+        b = min(max(b, b_low), b_high)
+        self._x = [vz, b]
+        if learn:
+            self._p = [[(1.0 - k0) * p00, (1.0 - k0) * p01],
+                       [(1.0 - k0) * p01, p11 - k1 * p01]]
+        else:
+            self._p = [[(1.0 - k0) * p00, 0.0], [0.0, p11]]
+
+    def status(self, now):
+        """Return the estimate's state for /diagnostics."""
+        return {
+            'hover_phase': 'arrest' if self.arresting else self.phase,
+            'hover_estimate': self.hover(now),
+            'hover_std': self.std(),
+            'hover_seed': self.seed,
+            'hover_frozen': self.frozen,
+        }

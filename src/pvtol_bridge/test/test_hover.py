@@ -1,0 +1,204 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The hover-thrust estimate against a vertical plant with delay, drag, noise and ground."""
+
+import math
+import random
+
+from pvtol_bridge.hover import HoverConfig, HoverEstimator
+import pytest
+
+G = 9.80665
+
+
+class Vertical:
+    """vz' = g (k(t - delay) / hover - 1) - drag vz above the ground; z >= 0."""
+
+    def __init__(self, hover, drag=0.25, delay=0.04, z=0.0, vz=0.0, noise=0.005, seed=3):
+        self.hover, self.drag, self.delay = hover, drag, delay
+        self.z, self.vz, self.t = z, vz, 0.0
+        self.sent = [(-1.0, 0.0)]
+        self.noise = noise
+        self.rng = random.Random(seed)
+
+    def command(self, t, k):
+        self.sent.append((t, k))
+
+    def k_at(self, t):
+        k = self.sent[0][1]
+        for ts, value in self.sent:
+            if ts <= t - self.delay:
+                k = value
+        return k
+
+    def advance(self, until, h=0.0025):
+        while self.t + h <= until + 1e-12:
+            a = G * (self.k_at(self.t) / self.hover - 1.0) - self.drag * self.vz
+            self.vz += a * h
+            self.z += self.vz * h
+            if self.z <= 0.0 and self.vz < 0.0:
+                self.z, self.vz = 0.0, 0.0
+            self.t += h
+
+    def measured(self):
+        return self.z + self.rng.gauss(0, 0.002), self.vz + self.rng.gauss(0, self.noise)
+
+
+def fly(est, plant, duration, hold=None, t0=0.0, tilt=0.0):
+    """Tick at 20 Hz (thrust = est.thrust(u1) * hover), measure at 40 Hz; return times."""
+    t = t0
+    trace = []
+    while t < t0 + duration - 1e-9:
+        t = round(t + 0.025, 6)
+        plant.advance(t)
+        z, vz = plant.measured()
+        est.measure(t, z, vz, tilt)
+        if round(t / 0.05) * 0.05 == pytest.approx(t):
+            u1 = 1.0 if hold is None else hold(plant)
+            k = est.thrust(t, u1, vz) * est.hover(t)
+            est.command(t, k)
+            plant.command(t, k)
+        trace.append((t, est.hover(t), plant.z, plant.vz))
+    return trace
+
+
+def altitude_hold(target):
+    # the paper's soft law (4)-(5) in metres: r = -0.4 vz / g - 0.04 (z - zd) / g
+    return lambda p: 1.0 - 0.4 * p.vz / G - 0.04 * (p.z - target) / G
+
+
+@pytest.mark.parametrize('error', [-0.15, 0.15])
+def test_in_the_air_it_converges_from_a_wrong_seed_within_seconds(error):
+    true = 0.361
+    est = HoverEstimator(HoverConfig(), true * (1.0 + error))
+    plant = Vertical(true, z=1.5)
+    est.start(0.0, true * (1.0 + error), False, 1.5, 0.0)
+    std0 = est.std()
+    trace = fly(est, plant, 40.0, altitude_hold(1.5))
+    at = {round(t): h for t, h, _, _ in trace}
+    assert abs(at[6] / true - 1.0) < 0.01
+    assert abs(at[20] / true - 1.0) < 0.002
+    assert est.std() < 0.2 * std0 and est.std() < 0.005    # its confidence, reported
+    # the error it leaves the altitude law is what a2 turns into metres: 1 % ~ 2.5 m
+    assert abs(plant.z - 1.5) < 0.05
+
+
+def test_it_follows_a_slowly_sagging_battery():
+    true = 0.361
+    est = HoverEstimator(HoverConfig(), true)
+    plant = Vertical(true, z=1.5)
+    est.start(0.0, true, False, 1.5, 0.0)
+    t = 0.0
+    for _ in range(60):
+        plant.hover *= 1.0 + 0.02 / 60          # +2 % over a minute
+        fly(est, plant, 1.0, altitude_hold(1.5), t0=t)
+        t += 1.0
+    assert est.hover(t) == pytest.approx(plant.hover, rel=0.003)
+
+
+@pytest.mark.parametrize('seed', [0.361 * 0.85, 0.361, 0.361 * 1.15])
+def test_from_the_ground_the_search_lifts_off_gently_and_hands_over(seed):
+    true = 0.361
+    est = HoverEstimator(HoverConfig(), seed)
+    plant = Vertical(true)
+    est.start(0.0, seed, True, 0.0, 0.0)
+    assert est.phase == 'search' and not est.airborne
+    assert est.hover(0.0) == pytest.approx(0.75 * seed)
+    trace = fly(est, plant, 40.0, altitude_hold(1.5))
+    lifted = next(t for t, _, z, _ in trace if z > 0.01)
+    # it lifts off when the search passes the true hover, not before
+    assert est.airborne and est.phase == 'air' and not est.arresting
+    searched = 0.75 * seed + 0.04 * seed * lifted     # a centimetre up: just past hover
+    assert true <= searched <= 1.035 * true
+    assert max(z for _, _, z, _ in trace) < 2.0            # the arrest stops the climb
+    assert est.hover(40.0) == pytest.approx(true, rel=0.003)
+
+
+def test_frozen_near_the_ground_tilted_or_saturated():
+    est = HoverEstimator(HoverConfig(), 0.4)
+    est.start(0.0, 0.4, True, 0.0, 0.0)
+    est.phase, est.airborne = 'air', True
+    est._begin_filter(0.4, 0.0)
+    for reason, z, tilt, k in (('near the ground', 0.05, 0.0, 0.4),
+                               ('tilted', 1.0, math.radians(40.0), 0.4),
+                               ('throttle saturated', 1.0, 0.0, 0.97)):
+        before = est.hover(0.0)
+        for i in range(40):
+            t = est._t + 0.025
+            est.command(t - 0.06, k)
+            est.measure(t, z, -0.5, tilt)      # a strong climb deficit, if it learned
+        assert est.frozen == reason
+        assert est.hover(0.0) == before
+
+
+def test_an_estimator_jump_is_an_outlier_not_a_lesson():
+    true = 0.361
+    est = HoverEstimator(HoverConfig(), true)
+    plant = Vertical(true, z=1.5)
+    est.start(0.0, true, False, 1.5, 0.0)
+    fly(est, plant, 5.0, altitude_hold(1.5))
+    before, outliers = est.hover(5.0), est.outliers
+    est.measure(5.01, 1.5, 1.5, 0.0)            # vz jumps by 1.5 m/s (an EKF reset)
+    assert est.outliers == outliers + 1
+    assert est.hover(5.01) == pytest.approx(before, rel=1e-9)
+
+
+def test_the_estimate_stays_within_its_bounds():
+    est = HoverEstimator(HoverConfig(bound=0.4), 0.3)
+    plant = Vertical(0.6, z=100.0)               # twice the seed: the parameter is wrong
+    est.start(0.0, 0.3, False, 100.0, 0.0)
+    fly(est, plant, 3.0)
+    assert est.hover(3.0) == pytest.approx(0.42)
+
+
+def test_off_it_keeps_the_seed_and_still_tells_lift_off():
+    est = HoverEstimator(HoverConfig(enabled=False), 0.35)
+    est.start(0.0, 0.35, True, 0.0, 0.0)
+    assert est.phase == 'fixed' and est.hover(3.0) == 0.35 and not est.airborne
+    assert est.thrust(1.0, 1.02, 0.0) == 1.02
+    est.measure(1.0, 0.3, 0.5, 0.0)
+    assert est.airborne
+
+
+def test_non_finite_samples_are_ignored():
+    est = HoverEstimator(HoverConfig(), 0.36)
+    est.start(0.0, 0.36, False, 1.0, 0.0)
+    est.command(0.0, 0.36)
+    for bad in (math.nan, math.inf):
+        est.measure(0.1, bad, 0.0, 0.0)
+        est.measure(0.1, 1.0, bad, 0.0)
+        est.measure(bad, 1.0, 0.0, 0.0)
+    assert est.samples == 0 and est.hover(0.1) == pytest.approx(0.36)
+    with pytest.raises(ValueError):
+        est.start(0.0, math.nan, False, 0.0, 0.0)
+
+
+def test_thrust_compensates_the_climb_drag_after_the_arrest():
+    est = HoverEstimator(HoverConfig(vertical_drag=0.25), 0.36)
+    est.start(0.0, 0.36, False, 1.0, 0.0)
+    assert est.thrust(0.0, 1.0, 1.0) == pytest.approx(1.0 + 0.25 / G)
+    assert est.thrust(0.0, 1.0, 10.0) == pytest.approx(1.0 + 0.75 / G)   # |vz| <= 3
+    no_comp = HoverEstimator(HoverConfig(drag_compensation=False), 0.36)
+    no_comp.start(0.0, 0.36, False, 1.0, 0.0)
+    assert no_comp.thrust(0.0, 1.0, 1.0) == 1.0
+
+
+def test_bad_settings_are_refused_with_the_reason():
+    with pytest.raises(ValueError, match='bound'):
+        HoverConfig(bound=1.2)
+    with pytest.raises(ValueError, match='ground_band'):
+        HoverConfig(ground_band=0.3, liftoff_height=0.25)
+    with pytest.raises(ValueError, match='thrust_delay'):
+        HoverConfig(thrust_delay=-0.1)

@@ -1,0 +1,381 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What ArduCopter (4.7.0-dev) does with RC input, for the MAVLink vehicle simulator.
+
+Written from the firmware's source, function by function (files under ArduCopter/ and
+libraries/), independently of the bridge's encoder (``pvtol_bridge.rc_mapping``,
+``pvtol_bridge.attitude``), so that a closed loop between the two can disagree the
+way the real firmware would.  The airframe constants that the source does not fix
+(``Airframe``) were measured on ArduCopter SITL (quad, copter.parm) with pitch steps,
+ACRO rate pulses and a throttle search, and are written down there with the numbers.
+
+Per axis (pitch, and roll for the out-of-plane motion), small angles:
+
+- RC: ``RC_Channel::norm_input_dz`` for roll/pitch, ``pwm_to_range_dz`` truncated to
+  an integer ``control_in`` for the throttle;
+- STABILIZE (``ModeStabilize::run``): lean angle = stick * ANGLE_MAX
+  (``rc_input_to_roll_pitch_rad``), shaped by ``input_shaping_angle`` (the sqrt
+  controller with 1/ATC_INPUT_TC and ATC_ACCEL_P_MAX), so the attitude *target*
+  moves smoothly; throttle through ``get_pilot_desired_throttle`` with angle boost
+  (``get_throttle_boosted``: divided by cos of the tilt);
+- ACRO (``ModeAcro::get_pilot_desired_rates_rads``): rate = ACRO_RP_RATE *
+  ``input_expo``(stick, ACRO_RP_EXPO), plus, with ACRO_TRAINER (default 2), the
+  levelling -ACRO_BAL_PITCH * target angle; slewed by ``input_shaping_ang_vel``;
+  throttle without angle boost;
+- the attitude controller (``attitude_controller_run_quat``): rate target = target
+  rate (feed-forward) + ``sqrt_controller``(target - attitude, ATC_ANG_PIT_P,
+  accel/2); the rate loop (PID + motors + airframe) is one first-order lag
+  ``Airframe.rate_tau`` with a bound on the angular acceleration;
+- MOT_THST_HOVER shapes the throttle curve only: in manual-throttle modes the
+  firmware never learns it (``Copter::update_throttle_hover`` returns early), so the
+  throttle that hovers is ``Airframe.hover_throttle``, another number;
+- motors: spool-up over MOT_SPOOL_TIME once the throttle is above zero
+  (``set_throttle_zero_flag``), thrust following the output with ``thrust_tau``.
+
+Signs are the firmware's (FRD: pitch positive nose up, roll positive right wing down).
+Pure: the caller steps it with ``dt`` and the airframe state.
+"""
+
+from dataclasses import dataclass
+import math
+
+STABILIZE, ACRO, ALT_HOLD, LAND = 0, 1, 2, 9
+
+
+@dataclass(frozen=True)
+class RcChannel:
+    """An RC input channel's calibration (RCn_MIN, TRIM, MAX, DZ, REVERSED)."""
+
+    low: int = 1000
+    trim: int = 1500
+    high: int = 2000
+    dead_zone: int = 20
+    reverse: bool = False
+
+
+@dataclass(frozen=True)
+class CopterParams:
+    """The firmware parameters that shape the response (copter.parm / firmware defaults)."""
+
+    roll: RcChannel = RcChannel()
+    pitch: RcChannel = RcChannel()
+    throttle: RcChannel = RcChannel(1000, 1000, 2000, 30)
+    mot_thst_hover: float = 0.39         #: copter.parm (firmware default 0.35)
+    angle_max_cd: float = 3000.0         #: ANGLE_MAX [cdeg]
+    atc_input_tc: float = 0.15           #: ATC_INPUT_TC [s]
+    atc_accel_max_cdss: float = 110000.0  #: ATC_ACCEL_P_MAX / R_MAX [cdeg/s^2]
+    atc_ang_p: float = 4.5               #: ATC_ANG_PIT_P / RLL_P
+    atc_angle_boost: bool = True         #: ATC_ANGLE_BOOST
+    acro_rp_rate: float = 360.0          #: ACRO_RP_RATE [deg/s]
+    acro_rp_expo: float = 0.3            #: ACRO_RP_EXPO
+    acro_trainer: int = 2                #: ACRO_TRAINER (0 off, 1 levelling, 2 limited)
+    acro_bal: float = 1.0                #: ACRO_BAL_PITCH / ROLL
+    acro_thr_mid: float = 0.0            #: ACRO_THR_MID (0: use MOT_THST_HOVER)
+    mot_spool_time: float = 0.5          #: MOT_SPOOL_TIME [s]
+
+    def param_values(self, channels=(1, 2, 3)):
+        """Return the parameters by firmware name, as PARAM_VALUE would carry them."""
+        roll_n, pitch_n, thr_n = channels
+        out = {'MOT_THST_HOVER': self.mot_thst_hover, 'ANGLE_MAX': self.angle_max_cd,
+               'ATC_INPUT_TC': self.atc_input_tc, 'ATC_ACCEL_P_MAX': self.atc_accel_max_cdss,
+               'ATC_ANG_PIT_P': self.atc_ang_p, 'ATC_ANGLE_BOOST': float(self.atc_angle_boost),
+               'ACRO_RP_RATE': self.acro_rp_rate, 'ACRO_RP_EXPO': self.acro_rp_expo,
+               'ACRO_TRAINER': float(self.acro_trainer), 'ACRO_BAL_PITCH': self.acro_bal,
+               'ACRO_BAL_ROLL': self.acro_bal, 'ACRO_THR_MID': self.acro_thr_mid,
+               'MOT_SPOOL_TIME': self.mot_spool_time}
+        for n, ch in ((roll_n, self.roll), (pitch_n, self.pitch), (thr_n, self.throttle)):
+            out.update({f'RC{n}_MIN': float(ch.low), f'RC{n}_TRIM': float(ch.trim),
+                        f'RC{n}_MAX': float(ch.high), f'RC{n}_DZ': float(ch.dead_zone),
+                        f'RC{n}_REVERSED': float(ch.reverse)})
+        return out
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """
+    What the firmware does not fix: the SITL quad's physics, measured on SITL.
+
+    Measured on ArduCopter SITL 4.7.0-dev (--model quad, copter.parm), 2026-12-14:
+
+    - hover: 1470 us on RC3 (1000-2000, dz 30) in STABILIZE and in ACRO, steady over
+      70 s of flight; through the firmware's curve (control_in 453, mid stick 484,
+      MOT_THST_HOVER 0.39) that is a throttle output of 0.361, not 0.39;
+    - pitch steps in STABILIZE of 3.75 and 7.5 degrees: first-order-like, 90 % in
+      0.35 s, no overshoot; best fit 1/((0.12 s + 1)(0.05 s + 1)) with 0.02 s delay;
+      the model below (input shaping 0.15 s + angle P 4.5 + this rate lag) gives the
+      same to 0.1 degree rms;
+    - ACRO rate pulses (0.3 s at 21.5 and 44 deg/s): the rate arrives within about
+      0.05 s; the angle then levels at 1.0 /s (the trainer), as the source says;
+    - telemetry at a requested 50 Hz arrives at about 40 Hz (18-60 ms apart); the
+      EKF's vertical velocity is smooth (0.004 m/s std in hover).
+    """
+
+    hover_throttle: float = 0.361        #: throttle output that hovers
+    rate_tau: float = 0.03               #: closed rate loop, first order [s]
+    accel_limit: float = math.radians(1100.0)   #: angular acceleration bound [rad/s^2]
+    thrust_tau: float = 0.05             #: thrust behind the throttle output [s]
+
+
+def clamp(value, low, high):
+    """Return ``value`` limited to [low, high]."""
+    return low if value < low else high if value > high else value
+
+
+def norm_input_dz(ch, pwm):
+    """``RC_Channel::norm_input_dz``: a centred stick in [-1, 1], 0 in the dead zone."""
+    dz_min = ch.trim - ch.dead_zone
+    dz_max = ch.trim + ch.dead_zone
+    sign = -1.0 if ch.reverse else 1.0
+    if pwm < dz_min and dz_min > ch.low:
+        ret = sign * (pwm - dz_min) / (dz_min - ch.low)
+    elif pwm > dz_max and ch.high > dz_max:
+        ret = sign * (pwm - dz_max) / (ch.high - dz_max)
+    else:
+        ret = 0.0
+    return clamp(ret, -1.0, 1.0)
+
+
+def throttle_control_in(ch, pwm):
+    """``pwm_to_range_dz`` into the int16 ``control_in``: the throttle as 0..1000."""
+    r_in = clamp(int(pwm), ch.low, ch.high)
+    if ch.reverse:
+        r_in = ch.high - (r_in - ch.low)
+    low = ch.low + ch.dead_zone
+    if r_in > low:
+        return int(1000.0 * (r_in - low) / (ch.high - low))
+    return 0
+
+
+def throttle_mid(ch):
+    """``RC_Channel::get_control_mid``: control_in at mid stick (integer arithmetic)."""
+    r_in = (ch.low + ch.high) // 2
+    low = ch.low + ch.dead_zone
+    return 1000 * (r_in - low) // (ch.high - low)
+
+
+def pilot_throttle(ch, pwm, hover):
+    """``Mode::get_pilot_desired_throttle``: throttle output in [0, 1] from the RC3 PWM."""
+    mid = throttle_mid(ch)
+    if mid <= 0:
+        mid = 500
+    control = clamp(throttle_control_in(ch, pwm), 0, 1000)
+    if control < mid:
+        t = control * 0.5 / mid
+    else:
+        t = 0.5 + (control - mid) * 0.5 / (1000 - mid)
+    expo = clamp(-(hover - 0.5) / 0.375, -0.5, 1.0)
+    return t * (1.0 - expo) + expo * t * t * t
+
+
+def input_expo(x, expo):
+    """``input_expo`` (AP_Math/control.cpp)."""
+    x = clamp(x, -1.0, 1.0)
+    if expo < 0.95:
+        return (1.0 - expo) * x / (1.0 - expo * abs(x))
+    return x
+
+
+def sqrt_controller(error, p, second_ord_lim, dt):
+    """``sqrt_controller`` (AP_Math/control.cpp), scalar form."""
+    if second_ord_lim <= 0.0:
+        rate = error * p
+    elif p == 0.0:
+        rate = math.copysign(math.sqrt(2.0 * second_ord_lim * abs(error)), error) \
+            if error else 0.0
+    else:
+        linear = second_ord_lim / (p * p)
+        if error > linear:
+            rate = math.sqrt(2.0 * second_ord_lim * (error - linear / 2.0))
+        elif error < -linear:
+            rate = -math.sqrt(2.0 * second_ord_lim * (-error - linear / 2.0))
+        else:
+            rate = error * p
+    if dt > 0.0:
+        return clamp(rate, -abs(error) / dt, abs(error) / dt)
+    return rate
+
+
+def input_shaping_ang_vel(target, desired, accel_max, dt, input_tc=0.0):
+    """``AC_AttitudeControl::input_shaping_ang_vel``: slew toward a rate."""
+    if input_tc > 0.0:
+        desired = target + sqrt_controller(desired - target, 1.0 / max(input_tc, 0.01),
+                                           0.0, dt) * dt
+    if accel_max > 0.0:
+        step = accel_max * dt
+        return clamp(desired, target - step, target + step)
+    return desired
+
+
+def input_shaping_angle(error, input_tc, accel_max, target_rate, dt):
+    """``AC_AttitudeControl::input_shaping_angle``: the rate that closes an angle error."""
+    desired = sqrt_controller(error, 1.0 / max(input_tc, 0.01), accel_max, dt)
+    return input_shaping_ang_vel(target_rate, desired, accel_max, dt)
+
+
+class Axis:
+    """One roll/pitch axis: attitude target, attitude controller and rate loop."""
+
+    def __init__(self, params, airframe):
+        self.params = params
+        self.airframe = airframe
+        self.target = 0.0        #: attitude target [rad]
+        self.target_rate = 0.0   #: target (feed-forward) rate [rad/s]
+
+    @property
+    def accel_max(self):
+        """Return ATC_ACCEL_P_MAX in rad/s^2."""
+        return math.radians(self.params.atc_accel_max_cdss / 100.0)
+
+    def reset(self, angle):
+        """``reset_target_and_rate``: the target jumps to the attitude, no rate."""
+        self.target = angle
+        self.target_rate = 0.0
+
+    def angle_input(self, angle, dt):
+        """``input_euler_angle_roll_pitch_euler_rate_yaw`` for this axis (rate FF on)."""
+        p = self.params
+        self.target_rate = input_shaping_angle(angle - self.target, p.atc_input_tc,
+                                               self.accel_max, self.target_rate, dt)
+        self.target += self.target_rate * dt
+
+    def rate_input(self, rate, dt):
+        """``input_rate_bf_roll_pitch_yaw`` for this axis (ACRO_RP_RATE_TC 0)."""
+        self.target_rate = input_shaping_ang_vel(self.target_rate, rate, self.accel_max, dt)
+        self.target += self.target_rate * dt
+
+    def acceleration(self, angle, rate, dt):
+        """Angular acceleration [rad/s^2] the rate loop gives at (angle, rate)."""
+        p, a = self.params, self.airframe
+        limit = clamp(self.accel_max / 2.0, math.radians(40.0), math.radians(720.0))
+        rate_target = self.target_rate + sqrt_controller(self.target - angle, p.atc_ang_p,
+                                                         limit, dt)
+        return clamp((rate_target - rate) / a.rate_tau, -a.accel_limit, a.accel_limit)
+
+
+class ArduCopter:
+    """The flight controller in STABILIZE, ACRO and LAND, stepped by the caller."""
+
+    def __init__(self, params=None, airframe=None):
+        self.params = params or CopterParams()
+        self.airframe = airframe or Airframe()
+        self.pitch = Axis(self.params, self.airframe)
+        self.roll = Axis(self.params, self.airframe)
+        self.mode = STABILIZE
+        self.armed = False
+        self.spool = 0.0              #: 0 shut down .. 1 throttle unlimited
+        self.thrust = 0.0             #: thrust / weight the motors give
+        self.output = 0.0             #: throttle output commanded [0, 1]
+        self._nonzero_since = None
+        self._zero_since = None
+        self.time = 0.0
+
+    def set_mode(self, mode, attitude=(0.0, 0.0)):
+        """Enter ``mode``; ACRO and STABILIZE start their targets at the attitude."""
+        if mode != self.mode:
+            self.mode = mode
+            self.roll.reset(attitude[0])
+            self.pitch.reset(attitude[1])
+
+    def hover_param(self):
+        """Return the curve's mid-stick throttle (``ModeAcro::throttle_hover`` in ACRO)."""
+        p = self.params
+        if self.mode == ACRO and p.acro_thr_mid > 0.0:
+            return p.acro_thr_mid
+        return p.mot_thst_hover
+
+    def pilot_throttle(self, pwm):
+        """Throttle output the pilot asks with ``pwm`` on RC3 (before boost and spool)."""
+        return pilot_throttle(self.params.throttle, pwm, self.hover_param())
+
+    def _acro_rate(self, axis, stick):
+        p = self.params
+        rate = math.radians(p.acro_rp_rate) * input_expo(stick, p.acro_rp_expo)
+        if p.acro_trainer != 0:
+            level_max = math.radians(30.0)
+            angle = axis.target
+            rate -= clamp(angle, -level_max, level_max) * p.acro_bal
+            if p.acro_trainer == 2:
+                limit = math.radians(p.angle_max_cd / 100.0)
+                overshoot = math.radians(10.0)
+                gain = math.radians(p.acro_rp_rate) / overshoot
+                if angle > limit:
+                    rate += sqrt_controller(limit - angle, gain, axis.accel_max, 0.0)
+                elif angle < -limit:
+                    rate += sqrt_controller(-limit - angle, gain, axis.accel_max, 0.0)
+        return rate
+
+    def update(self, dt, rc, attitude, rates, land_throttle=None):
+        """
+        Run one loop of ``dt`` s; return (thrust / weight, pitch accel, roll accel).
+
+        ``rc``: (roll, pitch, throttle) PWM, None where there is no input; ``attitude``
+        (roll, pitch) [rad] and ``rates`` (roll rate, pitch rate) [rad/s], FRD.
+        ``land_throttle``: in LAND, the throttle output the descent controller asks.
+        """
+        p, a = self.params, self.airframe
+        self.time += dt
+        roll_pwm, pitch_pwm, thr_pwm = rc
+        if not self.armed:
+            self.spool = 0.0
+            self.output = 0.0
+            self.roll.reset(attitude[0])
+            self.pitch.reset(attitude[1])
+        else:
+            if self.mode == LAND:
+                throttle = land_throttle if land_throttle is not None else 0.0
+                self.roll.angle_input(0.0, dt)
+                self.pitch.angle_input(0.0, dt)
+                boost = True
+                zero = False
+            else:
+                control = throttle_control_in(p.throttle, thr_pwm) if thr_pwm else 0
+                zero = control <= 0
+                roll_s = norm_input_dz(p.roll, roll_pwm) if roll_pwm else 0.0
+                pitch_s = norm_input_dz(p.pitch, pitch_pwm) if pitch_pwm else 0.0
+                throttle = self.pilot_throttle(thr_pwm) if thr_pwm else 0.0
+                if self.mode == ACRO:
+                    self.roll.rate_input(self._acro_rate(self.roll, roll_s), dt)
+                    self.pitch.rate_input(self._acro_rate(self.pitch, pitch_s), dt)
+                    boost = False
+                else:
+                    amax = math.radians(min(p.angle_max_cd / 100.0, 85.0))
+                    self.pitch.angle_input(amax * pitch_s, dt)
+                    self.roll.angle_input(amax * roll_s, dt)
+                    boost = p.atc_angle_boost
+            if zero:
+                if self._zero_since is None:
+                    self._zero_since = self.time
+            else:
+                self._zero_since = None
+            idle = self._zero_since is not None and self.time - self._zero_since > 0.4
+            step = dt / max(p.mot_spool_time, 1e-3)
+            self.spool = clamp(self.spool + (-step if idle else step), 0.0, 1.0)
+            if idle:
+                throttle = 0.0
+                if self.spool <= 0.0:      # GROUND_IDLE: targets follow the attitude
+                    self.roll.reset(attitude[0])
+                    self.pitch.reset(attitude[1])
+            if boost:                      # get_throttle_boosted
+                cos_tilt = math.cos(attitude[0]) * math.cos(attitude[1])
+                throttle = throttle * clamp(10.0 * cos_tilt, 0.0, 1.0) \
+                    / clamp(cos_tilt, 0.1, 1.0)
+            self.output = clamp(throttle, 0.0, 1.0) * self.spool
+        wanted = self.output / a.hover_throttle
+        self.thrust += (wanted - self.thrust) * (1.0 - math.exp(-dt / a.thrust_tau))
+        if not self.armed:
+            return self.thrust, 0.0, 0.0
+        return (self.thrust, self.pitch.acceleration(attitude[1], rates[1], dt),
+                self.roll.acceleration(attitude[0], rates[0], dt))

@@ -1,0 +1,106 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The bridge flies the vehicle simulator as it must fly ArduCopter SITL.
+
+The vehicle simulator models the firmware (``pvtol_sim.ardupilot``) with constants
+measured on SITL, not the bridge's mapping; so these closed loops can fail the way a
+real autopilot makes a wrong bridge fail, and the first test checks that they do:
+today's bridge of the real-autopilot issue (MOT_THST_HOVER trusted, u2 on the pitch
+stick) climbs and limit-cycles here as it did on SITL.  The others fly the acceptance
+of that issue (from the ground to (0, 1.5 m), 65 s, then +1 m in x) with the hover
+parameter wrong by -15 % and +15 %, in STABILIZE and in ACRO, with the calibration the
+command ``pvtol_bridge.calibrate`` wrote on SITL (config/mavlink_ardupilot_sitl.yaml).
+"""
+
+import dataclasses
+import math
+
+from pvtol_control.configfiles import find_config
+from pvtol_control.paramspec import load_params_file
+from pvtol_sim import ardupilot
+from pvtol_sim.figures import failures, flight_figures
+from pvtol_sim.mavlink_runner import simulate_mavlink
+from pvtol_sim.runner import Scenario
+import pytest
+
+TRUE_HOVER = ardupilot.Airframe().hover_throttle
+STEP = (65.0, 1.0, 1.5)
+
+
+def scenario():
+    sc = Scenario.from_file(find_config('paper.yaml'))
+    return dataclasses.replace(sc, setpoint=(0.0, 1.5),
+                               sim=dataclasses.replace(sc.sim, pitch0=0.0))
+
+
+def sitl_calibration():
+    values = load_params_file(find_config('mavlink_ardupilot_sitl.yaml'), 'pvtol_bridge')
+    values.pop('url')
+    return values
+
+
+def fly(bridge_values, vehicle_values, duration=95.0, steps=(STEP,)):
+    sc = scenario()
+    rows, bridge, vehicle = simulate_mavlink(sc, duration, bridge_values, vehicle_values,
+                                             realtime=False, setpoint_steps=steps)
+    return flight_figures(rows, sc.setpoint, steps), rows, bridge, vehicle
+
+
+def test_the_firmware_model_gives_what_sitl_gave():
+    p = ardupilot.CopterParams()
+    # hover at 1470 us through the throttle curve (mid stick 484, MOT_THST_HOVER 0.39)
+    assert ardupilot.pilot_throttle(p.throttle, 1470, 0.39) == pytest.approx(0.3608, abs=1e-4)
+    assert ardupilot.norm_input_dz(p.pitch, 1640) * 30.0 == pytest.approx(7.5)
+    # a 3.75 degree STABILIZE step: 84 % at 0.3 s and 93 % at 0.4 s on SITL
+    axis = ardupilot.Axis(p, ardupilot.Airframe())
+    angle = rate = 0.0
+    reached = {}
+    for i in range(1, 401):
+        axis.angle_input(math.radians(3.75), 0.0025)
+        acc = axis.acceleration(angle, rate, 0.0025)
+        rate += acc * 0.0025
+        angle += rate * 0.0025
+        reached[i] = math.degrees(angle) / 3.75
+    # the firmware takes the override 20 ms after it is sent (rc_latency)
+    assert 0.80 <= reached[112] <= 0.90 and 0.90 <= reached[152] <= 0.97
+    assert max(reached.values()) < 1.02                     # no overshoot, as on SITL
+
+
+def test_todays_bridge_fails_here_the_way_it_failed_on_sitl():
+    # the issue's user: RC 1000-2000 and MOT_THST_HOVER copied in, u2 on the pitch stick
+    old = {'autopilot_params': 'configured', 'hover_throttle': 0.39,
+           'hover_estimation': False, 'pitch_mapping': 'direct', 'out_of_plane_hold': False,
+           'throttle_min': 1000, 'throttle_max': 2000, 'pitch_min': 1000, 'pitch_max': 2000,
+           'roll_min': 1000, 'roll_max': 2000}
+    figures, rows, _, _ = fly(old, {}, duration=65.0, steps=())
+    assert figures['z_error'] > 10.0          # SITL: 43.6 m above the setpoint
+    assert figures['pitch_pwm_std'] > 50.0    # SITL: bang-bang 1360 / 1640 us
+    assert failures(figures)
+
+
+@pytest.mark.parametrize('mode', ['stabilize', 'acro'])
+@pytest.mark.parametrize('wrong', [-0.15, 0.15])
+def test_the_bridge_flies_the_acceptance_with_the_hover_parameter_wrong(mode, wrong):
+    values = sitl_calibration()
+    values['hover_seed'] = 0.0                 # start from MOT_THST_HOVER, the wrong one
+    hover_param = TRUE_HOVER * (1.0 + wrong)
+    figures, rows, bridge, vehicle = fly(values, {'mode': mode,
+                                                  'mot_thst_hover': hover_param})
+    print(f'{mode} MOT_THST_HOVER {hover_param:.3f}:', {k: round(v, 4)
+                                                        for k, v in figures.items()})
+    assert not failures(figures), failures(figures)
+    assert figures['hover_estimate'] == pytest.approx(TRUE_HOVER, rel=0.005)
+    assert vehicle.rejected_overrides == 0

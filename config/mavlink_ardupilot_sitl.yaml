@@ -1,9 +1,9 @@
 # The bridge calibrated by python -m pvtol_bridge.calibrate on 2026-12-14.
 # Floats keep their decimal point (rclpy refuses 1 for a float parameter).
-# STABILIZE: gain 1.015 (1: ANGLE_MAX right), tau 0.150 s and 0.005 s, delay 0.040 s, residual 0.054 deg -> lead1 0.196 s, lead2 0.0078 s^2
-# hover attitude: pitch +0.071 deg, roll +0.081 deg (horizontal drag -0.002 and 0.000 /s, residual 0.003 and 0.004 m/s^2, 694 samples)
-# vertical: hover throttle output 0.3603, drag 0.308 /s, thrust delay 0.02 s, residual 0.027 m/s^2 (1204 samples)
-# ACRO: gain 1.048 (1: ACRO_RP_RATE and expo right), levelling 1.045 /s (level_gain 1 in force), lag 0.044 s, delay 0.005 s, residual 0.059 deg -> rate_lead 0.049 s
+# STABILIZE: gain 1.017 (1: ANGLE_MAX right), tau 0.150 s and 0.011 s, delay 0.040 s, residual 0.061 deg -> lead1 0.201 s, lead2 0.0089 s^2
+# horizontal: drag 0.297 /s (residual 0.024 m/s^2 over the tests); hover attitude pitch +0.032 deg, roll +0.047 deg (residual 0.003 and 0.004 m/s^2, 778 samples before the tests)
+# vertical: hover throttle output 0.3603, drag 0.243 /s, thrust delay 0.00 s, residual 0.023 m/s^2 (1290 samples)
+# ACRO: gain 1.034 (1: ACRO_RP_RATE and expo right), levelling 1.041 /s (level_gain 1 in force), lag 0.044 s, delay 0.010 s, residual 0.089 deg -> rate_lead 0.054 s
 /**/pvtol_bridge:
   ros__parameters:
     url: tcp:127.0.0.1:5760
@@ -28,11 +28,12 @@
     rate_expo: 0.3
     level_gain: 1.0
     profile: ardupilot
-    hover_pitch: 0.0012445
-    hover_roll: 0.0014207
-    hover_seed: 0.36034
-    vertical_drag: 0.30816
-    thrust_delay: 0.02
-    angle_lead1: 0.19564
-    angle_lead2: 0.0077989
-    rate_lead: 0.048588
+    horizontal_drag: 0.29676
+    hover_pitch: 0.00056413
+    hover_roll: 0.00082628
+    hover_seed: 0.36035
+    vertical_drag: 0.24279
+    thrust_delay: 0.0
+    angle_lead1: 0.20092
+    angle_lead2: 0.0089269
+    rate_lead: 0.054153

@@ -16,7 +16,9 @@
 Topic level, backend:=mavlink: controller -> bridge node -> UDP -> vehicle simulator.
 
 Real time (the vehicle simulator keeps wall time).  Nothing flies before ~/arm and
-~/enable; then the vehicle climbs from the ground to the setpoint; disabling runs the
+~/enable; then the bridge reads the simulated autopilot's parameters, takes off with its
+hover search and the vehicle climbs from the ground to the setpoint (1 m: the paper's
+0.15 m is within the ground zone a real quad creeps through); disabling runs the
 failsafe (LAND by default) and the vehicle reports LAND.
 """
 
@@ -57,11 +59,12 @@ else:
             return sock.getsockname()[1]
 
     def test_files():
-        """Paper's gains and target, the vehicle level on the ground; a private UDP port."""
+        """Paper's gains, a 1 m target, the vehicle level on the ground; a private UDP port."""
         folder = tempfile.mkdtemp(prefix='pvtol_mavlink_test_')
         with open(os.path.join(SHARE, 'config', 'paper.yaml')) as stream:
             doc = yaml.safe_load(stream)
         doc['/**/pvtol_sim']['ros__parameters']['pitch0'] = 0.0
+        doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 1.0
         scenario = os.path.join(folder, 'level.yaml')
         with open(scenario, 'w') as stream:
             yaml.safe_dump(doc, stream)
@@ -135,11 +138,16 @@ else:
             self.assertTrue(armed, f'not armed: {self.bridge[-1]}')
             res = self.call('enable', True)
             self.assertTrue(res.success, res.message)
-            spin_until(self.node, lambda: False, 30.0)
+            spin_until(self.node, lambda: False, 45.0)
             p = self.poses[-1].pose.position
-            self.assertLess(abs(p.z - 0.15), 0.01, f'z = {p.z}')
-            self.assertLess(abs(p.x), 0.01, f'x = {p.x}')
-            self.assertEqual(self.bridge[-1]['override'], 'driving')
+            self.assertLess(abs(p.z - 1.0), 0.05, f'z = {p.z}')
+            self.assertLess(abs(p.x), 0.1, f'x = {p.x}')
+            self.assertLess(max(abs(s.pose.position.z) for s in self.poses), 1.5)
+            status = self.bridge[-1]
+            self.assertEqual(status['override'], 'driving')
+            self.assertEqual(status['autopilot_params'], 'in force')
+            self.assertEqual(status['hover_phase'], 'air')
+            self.assertLess(abs(float(status['hover_estimate']) - 0.361), 0.002)
 
         def test_3_disable_runs_the_failsafe_and_the_vehicle_lands(self):
             res = self.call('enable', False)

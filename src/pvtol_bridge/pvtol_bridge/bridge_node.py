@@ -46,14 +46,14 @@ class BridgeNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self.values = declare(self, BRIDGE_PARAMS)
-        config, mapping, merged = configs_from_params(self.values)
+        config, adapter, merged = configs_from_params(self.values)
         try:
             key = load_signing_key(merged['signing_key_file'], merged['signing_key_env'])
             link = MavlinkLink(merged['url'], config.source_system, config.source_component,
                                merged['baud'], signing_key=key)
         except LinkError as error:
             raise ParamError(str(error)) from None
-        self.core = Bridge(config, mapping, link)
+        self.core = Bridge(config, adapter, link, merged)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pose_pub = self.create_publisher(PoseStamped, 'pose', 10)
         self.imu_pub = self.create_publisher(Imu, 'imu', 10)
@@ -72,11 +72,10 @@ class BridgeNode(Node):
     def _on_set_parameters(self, params):
         proposed = dict(self.values, **changes(params))
         try:
-            config, mapping, merged = configs_from_params(proposed)
+            self.core.reconfigure(proposed)
         except ParamError as error:
             return result(False, str(error))
-        self.values = merged
-        self.core.config, self.core.mapping = config, mapping
+        self.values = proposed
         return result(True)
 
     def _on_cmd(self, msg):

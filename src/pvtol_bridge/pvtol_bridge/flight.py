@@ -65,8 +65,9 @@ class Clock:
 class Flight:
     """The bridge core, the controller and a clock, stepped together."""
 
-    def __init__(self, bridge, controller, clock, exchange=None):
+    def __init__(self, bridge, controller, clock, exchange=None, log=None):
         self.bridge = bridge
+        self.log = log                      #: called with a line at each handshake step
         self.controller = controller
         self.clock = clock
         self.exchange_extra = exchange      #: called with ``now`` before each read
@@ -90,6 +91,8 @@ class Flight:
         bridge, clock = self.bridge, self.clock
         deadline = clock.now() + timeout
         t = clock.now()
+        if self.log is not None and not done(t):
+            self.log(f'waiting for {what} (at most {timeout:g} s)')
         while not done(t):
             if t > deadline:
                 raise HandshakeError(

@@ -137,6 +137,19 @@ def plot(path, rows, setpoint, title):
     plt.close(fig)
 
 
+def _log(line):
+    print(f'[pvtol_sim] {line}', file=sys.stderr, flush=True)
+
+
+def _progress(t, bridge, now):
+    if int(t) % 5 == 0:
+        s = bridge.status(now)
+        p = bridge.position
+        z = -p.down if p else math.nan
+        _log(f't {t:5.1f} s  z {z:6.2f} m  {s["override"]}  hover {s["hover_phase"]} '
+             f'{s["hover_estimate"]:.4f}')
+
+
 def main(argv=None):
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -158,7 +171,8 @@ def main(argv=None):
             from pvtol_sim.mavlink_runner import MAVLINK_COLUMNS, run_from_args
             bridge_path = find_config(args.mavlink_params) if args.mavlink_params else None
             rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm,
-                                 bridge_path, steps, flight_mode=args.flight_mode)
+                                 bridge_path, steps, progress=_progress,
+                                 flight_mode=args.flight_mode, log=_log)
             columns = MAVLINK_COLUMNS
         elif steps or args.mavlink_params or args.flight_mode:
             raise ParamError('--setpoint-step, --mavlink-params and --flight-mode need '

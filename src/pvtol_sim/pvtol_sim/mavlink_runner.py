@@ -65,13 +65,14 @@ def _pwm(sent, channel):
 
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
-                     setpoint_steps=(), progress=None, flight_mode=None):
+                     setpoint_steps=(), progress=None, flight_mode=None, log=None):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
     ``bridge_values``/``vehicle_values`` override parameters (e.g. the URLs, so a relay
     can sit between the two).  ``setpoint_steps``: (time [s], x, z) setpoint changes.
-    ``progress(t, bridge)`` is called once a second.  ``flight_mode`` ('STABILIZE',
+    ``progress(t, bridge, now)`` is called once a second, ``log(line)`` at each step of the
+    handshake.  ``flight_mode`` ('STABILIZE',
     'ACRO') is requested before arming, and waited for.  Returns (rows, bridge, vehicle);
     vehicle is None with ``url``.  Raises HandshakeError if the vehicle never locks,
     sends its parameters and telemetry, arms or accepts the enable, or if the bridge
@@ -106,7 +107,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         vehicle.step(now)
 
     flight = Flight(bridge, Controller(ccfg, scenario.setpoint), clock,
-                    step_vehicle if vehicle is not None else None)
+                    step_vehicle if vehicle is not None else None, log)
     try:
         flight.connect(handshake_timeout, flight_mode)
         enable = not external or arm
@@ -149,7 +150,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 rows[name].append(value)
             if progress is not None and t - last_progress >= 1.0:
                 last_progress = t
-                progress(t, bridge)
+                progress(t, bridge, now)
             if flight.enabled and not bridge.enabled:
                 raise HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
                                      f'{bridge.failsafe}')
@@ -163,7 +164,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
 
 
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
-                  setpoint_steps=(), progress=None, flight_mode=None):
+                  setpoint_steps=(), progress=None, flight_mode=None, log=None):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
@@ -185,7 +186,7 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       realtime=True, paths=(path,),
                                       handshake_timeout=120.0 if url else 15.0,
                                       setpoint_steps=setpoint_steps, progress=progress,
-                                      flight_mode=flight_mode)
+                                      flight_mode=flight_mode, log=log)
     except (HandshakeError, LinkError) as error:
         raise ParamError(f'mavlink backend: {error}') from None
     return rows

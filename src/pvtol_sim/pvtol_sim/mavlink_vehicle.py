@@ -38,7 +38,7 @@ models (facts.md; the firmware's source):
   ``hover_throttle`` (0.361, measured on SITL) and is never learned, angle boost in
   STABILIZE, dead zones, spool-up;
 - the attitude the autopilot reports (and flies by) is off the true one by a small
-  bias, as SITL's is: hovering still it shows 0.05 degrees of pitch and 0.06 of roll;
+  bias, as SITL's is: hovering still it shows 0.03 degrees of pitch and 0.05 of roll;
 - on the ground the attitude is held level and the vehicle in place (on its legs);
   taking off, it creeps through a ``ground_zone`` before it flies free, as SITL's quad
   does; in the air a linear drag slows the horizontal motion and the climb;
@@ -130,16 +130,16 @@ VEHICLE_PARAMS = (
               0.001, 1.0),
     ParamSpec('loop_rate_hz', 400.0, 'the firmware loop and physics rate (SCHED_LOOP_RATE) '
               '[Hz]', 50.0, 2000.0, read_only=True),
-    ParamSpec('ahrs_pitch_bias_deg', 0.05, 'the attitude the autopilot reports less the true '
-              'one, pitch (SITL quad: calibrate finds it hovering still at +0.05) [deg]',
+    ParamSpec('ahrs_pitch_bias_deg', 0.03, 'the attitude the autopilot reports less the true '
+              'one, pitch (SITL quad: calibrate finds it hovering still at +0.03) [deg]',
               -5.0, 5.0),
-    ParamSpec('ahrs_roll_bias_deg', 0.06, 'the same for roll (SITL quad: +0.06) [deg]',
+    ParamSpec('ahrs_roll_bias_deg', 0.05, 'the same for roll (SITL quad: +0.05) [deg]',
               -5.0, 5.0),
-    ParamSpec('drag', 0.4, 'linear drag on the horizontal velocities (SITL quad: about '
-              '0.4) [1/s]', 0.0, 10.0),
-    ParamSpec('vertical_drag', 0.25, 'linear drag on the climb rate (SITL quad: 0.24 '
-              'fitted by calibrate to +-0.5 m/s climbs; 0.36 in the decay of a 3 m/s climb) '
-              '[1/s]', 0.0, 10.0),
+    ParamSpec('drag', 0.32, 'linear drag on the horizontal velocities (SITL quad: 0.32, '
+              'fitted by calibrate to its pitch steps) [1/s]', 0.0, 10.0),
+    ParamSpec('vertical_drag', 0.3, 'linear drag on the climb rate (SITL quad: 0.30, fitted '
+              'by calibrate to +-0.5 m/s climbs; 0.36 in the decay of a 3 m/s climb) [1/s]',
+              0.0, 10.0),
     ParamSpec('ground_zone', 0.13, 'height below which a vehicle that took off creeps before '
               'it flies free (SITL quad: 0.13) [m]', 0.0, 1.0),
     ParamSpec('ground_spring', 4.0, 'in the ground zone: downward pull per metre of height '

@@ -1,0 +1,127 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""
+The bridge against real ArduPilot firmware: ArduCopter SITL, flown as the README says.
+
+Skipped, saying why, unless ``PVTOL_ARDUPILOT_SITL`` names an ``arducopter`` SITL binary
+(../shared/rigs/build_sitl.sh builds one beside the repository, in about 10 minutes).
+Its ``copter.parm`` is found beside the build (Tools/autotest/default_params) or named
+by ``PVTOL_ARDUPILOT_SITL_PARM``; it is used untouched (MOT_THST_HOVER stays 0.39).
+
+SITL binds its MAVLink ports on every interface, so each flight runs in a private
+network namespace (``unshare -n``, then ``ip link set lo up``): SITL and the embedded
+runner inside it, nothing outside can reach it.  A fresh working directory per flight
+means a fresh EEPROM, so the defaults are the file's.  Each flight is the README's:
+
+    python -m pvtol_sim --backend mavlink --mavlink-url tcp:127.0.0.1:5760 --arm \\
+        --mavlink-params mavlink_ardupilot_sitl.yaml --flight-mode MODE \\
+        --setpoint 0 1.5 --setpoint-step 65 1 1.5 --duration 95
+
+and the figures of the real-autopilot acceptance are printed and asserted.  About
+2.5 minutes a mode (SITL streams its position 40 s after boot; the flight is 95 s).
+"""
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+from pvtol_control.configfiles import find_config
+from pvtol_sim.figures import BOUNDS, failures, flight_figures
+import pytest
+
+BINARY = os.environ.get('PVTOL_ARDUPILOT_SITL', '')
+
+
+def _parm():
+    named = os.environ.get('PVTOL_ARDUPILOT_SITL_PARM')
+    if named:
+        return Path(named)
+    binary = Path(BINARY).resolve()
+    for parent in binary.parents:
+        candidate = parent / 'Tools' / 'autotest' / 'default_params' / 'copter.parm'
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _skip_reason():
+    if not BINARY:
+        return ('PVTOL_ARDUPILOT_SITL is not set: point it at an arducopter SITL binary '
+                '(../shared/rigs/build_sitl.sh builds one)')
+    if not os.access(BINARY, os.X_OK):
+        return f'PVTOL_ARDUPILOT_SITL={BINARY} is not an executable'
+    if _parm() is None:
+        return 'no copter.parm beside the SITL build: set PVTOL_ARDUPILOT_SITL_PARM'
+    if shutil.which('unshare') is None or shutil.which('ip') is None:
+        return 'unshare and ip (util-linux, iproute2) are needed for a private namespace'
+    probe = subprocess.run(['unshare', '-n', 'true'], capture_output=True)
+    if probe.returncode != 0:
+        return ('cannot make a private network namespace here (unshare -n: '
+                f'{probe.stderr.decode().strip() or probe.returncode}); SITL binds every '
+                'interface, so it is not started outside one')
+    return ''
+
+
+pytestmark = pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 'ok')
+
+STEP = (65.0, 1.0, 1.5)
+
+
+def _fly(mode, tmp_path):
+    out = tmp_path / f'{mode}.csv'
+    runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
+              '--mavlink-url', 'tcp:127.0.0.1:5760', '--arm',
+              '--mavlink-params', str(find_config('mavlink_ardupilot_sitl.yaml')),
+              '--flight-mode', mode, '--setpoint', '0', '1.5',
+              '--setpoint-step', *(str(v) for v in STEP), '--duration', '95',
+              '--csv', str(out), '--no-plot']
+    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(_parm()), '-I0']
+    script = ('ip link set lo up && cd "$1" && shift && '
+              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
+              f'{" ".join(_quote(a) for a in runner)}; status=$?; '
+              'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
+    done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(tmp_path), *sitl],
+                          capture_output=True, text=True, timeout=400)
+    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-2000:])
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    with open(out, newline='') as stream:
+        reader = csv.DictReader(stream)
+        rows = {name: [] for name in reader.fieldnames}
+        for row in reader:
+            for name, value in row.items():
+                rows[name].append(float(value))
+    return summary, rows
+
+
+def _quote(arg):
+    return "'" + arg.replace("'", "'\\''") + "'"
+
+
+@pytest.mark.parametrize('mode', ['stabilize', 'acro'])
+def test_arducopter_sitl_holds_the_setpoint_and_follows_a_step(mode, tmp_path):
+    summary, rows = _fly(mode, tmp_path)
+    figures = flight_figures(rows, (0.0, 1.5), (STEP,))
+    assert summary['flight'] == pytest.approx(figures, nan_ok=True)
+    print(f'ArduCopter SITL, {mode.upper()}:')
+    for name, value in figures.items():
+        bound = BOUNDS.get(name)
+        print(f'  {name:16s} {value:9.4f}' + (f'  (bound {bound:g})' if bound else ''))
+    assert not failures(figures), failures(figures)
+    assert all(math.isfinite(v) for v in rows['pitch_pwm'] if v == v)

@@ -235,9 +235,23 @@ class Calibration:
         self.run_for(self.args.settle)
 
     def still_hover(self, duration=8.0):
-        """Hover: attitude and velocity keep being recorded (for the trims)."""
+        """
+        Hover, recording attitude and velocity; then fly with the trims they show.
+
+        An uncalibrated trim of half a degree holds the paper's controller half a metre
+        off and lets the step tests drift; so the hover attitude found here is put in
+        force before them (the final fit redoes it with the drag the tests show).
+        """
+        bridge = self.bridge
         self.run_for(duration)
-        self.say(f'hover recorded ({len(self.attitude)} samples in the air so far)')
+        t, pitch, roll, v_fwd, v_right = (list(c) for c in zip(*self.attitude))
+        drag = bridge.values_in_force['horizontal_drag']
+        trims = {'hover_pitch': fit.fit_tilt(t, pitch, v_fwd, sign=-1.0, drag=drag).trim,
+                 'hover_roll': fit.fit_tilt(t, roll, v_right, sign=1.0, drag=drag).trim}
+        bridge.reconfigure(dict(bridge.values, **trims))
+        self.say(f'hover recorded ({len(self.attitude)} samples); flying with hover attitude '
+                 f'{math.degrees(trims["hover_pitch"]):+.3f} deg pitch, '
+                 f'{math.degrees(trims["hover_roll"]):+.3f} deg roll')
 
     def thrust_doublet(self, scale=0.06, hold=1.5):
         """Thrust 1 + scale, then 1 - scale, then the controller again."""

@@ -266,6 +266,30 @@ def _accelerations(t, vz, span=0.1):
     return out
 
 
+def _least_squares(rows, second=None):
+    """
+    Solve y ~ a x1 + b x2 over rows (x1, x2, y); return (a, b, rms).
+
+    With ``second`` given, b is that and only a is fitted; with no spread in x2 (it
+    cannot be told apart), b is 0.
+    """
+    s11 = sum(r[0] * r[0] for r in rows)
+    s12 = sum(r[0] * r[1] for r in rows)
+    s22 = sum(r[1] * r[1] for r in rows)
+    r1 = sum(r[0] * r[2] for r in rows)
+    r2 = sum(r[1] * r[2] for r in rows)
+    det = s11 * s22 - s12 * s12
+    if second is not None:
+        a, b = (r1 - second * s12) / s11, second
+    elif abs(det) < 1e-12 * max(s11 * s22, 1e-300):
+        a, b = r1 / s11, 0.0
+    else:
+        a = (r1 * s22 - r2 * s12) / det
+        b = (s11 * r2 - s12 * r1) / det
+    rms = math.sqrt(sum((r[2] - a * r[0] - b * r[1]) ** 2 for r in rows) / len(rows))
+    return a, b, rms
+
+
 def fit_vertical(t, k, vz, delays=(0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12)):
     """
     Fit vz' = g (k(t - delay) / hover - 1) - drag vz to the samples.
@@ -289,18 +313,7 @@ def fit_vertical(t, k, vz, delays=(0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12)):
             rows.append((GRAVITY * k[j], -v, a + GRAVITY))
         if len(rows) < 10:
             continue
-        s11 = sum(r[0] * r[0] for r in rows)
-        s12 = sum(r[0] * r[1] for r in rows)
-        s22 = sum(r[1] * r[1] for r in rows)
-        r1 = sum(r[0] * r[2] for r in rows)
-        r2 = sum(r[1] * r[2] for r in rows)
-        det = s11 * s22 - s12 * s12
-        if abs(det) < 1e-12 * max(s11 * s22, 1e-300):
-            b, drag = r1 / s11, 0.0          # no climb-rate excitation: drag unknown
-        else:
-            b = (r1 * s22 - r2 * s12) / det
-            drag = (s11 * r2 - s12 * r1) / det
-        rms = math.sqrt(sum((r[2] - b * r[0] - drag * r[1]) ** 2 for r in rows) / len(rows))
+        b, drag, rms = _least_squares(rows)   # no climb-rate excitation: drag 0
         if b > 0.0 and (best is None or rms < best.rms * (1.0 - 5e-3)):   # ties: shorter
             best = VerticalFit(1.0 / b, drag, delay, rms, len(rows))
     if best is None:
@@ -329,18 +342,5 @@ def fit_tilt(t, angle, v, sign=1.0, span=0.2, drag=None):
     n = len(rows)
     if n < 10:
         raise ValueError('too few samples to fit the tilt')
-    s11 = sum(r[0] * r[0] for r in rows)
-    s12 = sum(r[0] * r[1] for r in rows)
-    s22 = sum(r[1] * r[1] for r in rows)
-    r1 = sum(r[0] * r[2] for r in rows)
-    r2 = sum(r[1] * r[2] for r in rows)
-    det = s11 * s22 - s12 * s12
-    if drag is not None:
-        trim = (r1 - drag * s12) / s11
-    elif abs(det) < 1e-12 * max(s11 * s22, 1e-300):
-        trim, drag = r1 / s11, 0.0
-    else:
-        trim = (r1 * s22 - r2 * s12) / det
-        drag = (s11 * r2 - s12 * r1) / det
-    rms = math.sqrt(sum((r[2] - trim * r[0] - drag * r[1]) ** 2 for r in rows) / n)
+    trim, drag, rms = _least_squares(rows, drag)
     return TiltFit(trim, drag, rms, n)

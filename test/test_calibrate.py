@@ -25,12 +25,9 @@ import math
 from pvtol_bridge import calibrate
 from pvtol_bridge.flight import Clock
 from pvtol_control.paramspec import load_params_file
+from pvtol_sim.mavlink_runner import make_bridge
+from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
 import pytest
-
-pvtol_sim = pytest.importorskip('pvtol_sim', reason='the vehicle simulator (pvtol_sim) is '
-                                'needed to fly the calibration without a vehicle')
-from pvtol_sim.mavlink_runner import make_bridge  # noqa: E402
-from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params  # noqa: E402
 
 
 def calibrate_on_the_simulator(mode, extra=(), vehicle=None):

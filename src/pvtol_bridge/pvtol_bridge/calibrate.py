@@ -258,9 +258,9 @@ class Calibration:
         bridge = self.bridge
         self.testing = True
         for factor in (1.0 + scale, 1.0 - scale):
-            bridge.set_test_input(ProbeInput(thrust_scale=factor))
+            bridge.set_probe_input(ProbeInput(thrust_scale=factor))
             self.run_for(hold)
-        bridge.set_test_input(None)
+        bridge.set_probe_input(None)
         self.say('thrust doublet flown; recovering')
         self.run_for(8.0)
 
@@ -284,10 +284,10 @@ class Calibration:
         for test_value, hold in plan:
             value['now'] = test_value
             offset = trim if meaning == ANGLE else 0.0
-            bridge.set_test_input(ProbeInput(pitch_stick=probe_stick(model, offset + test_value)))
+            bridge.set_probe_input(ProbeInput(pitch_stick=probe_stick(model, offset + test_value)))
             self.run_for(hold, record=record)
         value['now'] = 0.0
-        bridge.set_test_input(None)
+        bridge.set_probe_input(None)
         self.run_for(0.5, record=record)
         self.say(f'pitch {"steps" if meaning == ANGLE else "pulses"} flown; recovering')
         self.run_for(6.0)
@@ -295,7 +295,7 @@ class Calibration:
     def land(self):
         """Disable (LAND) and follow the descent until disarmed or 40 s."""
         bridge, clock = self.bridge, self.clock
-        bridge.set_test_input(None)
+        bridge.set_probe_input(None)
         self.flight.land()
         end = clock.now() + 40.0
         while clock.now() < end and bridge.armed:

@@ -317,7 +317,7 @@ class Bridge:
         self._yaw0 = None
         self._drive_mode = None
         self._curve = adapter.mapping
-        self.test_input = None         #: a ProbeInput while ``calibrate`` flies a test
+        self.probe_input = None         #: a ProbeInput while ``calibrate`` flies a test
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
         self.attitude = None           #: the last Attitude
         self.position = None           #: the last Position
@@ -577,7 +577,7 @@ class Bridge:
                                         self.mapping.roll, acro_mid, self.mapping.throttle_curve)
         return self.mapping
 
-    def set_test_input(self, test_input):
+    def set_probe_input(self, probe_input):
         """
         Fly a step test (``calibrate``): a ProbeInput in place of the adapter, or None.
 
@@ -585,9 +585,9 @@ class Bridge:
         ends it.  While a pitch stick is injected the reference pitch follows the
         measured one, so the adapter takes over smoothly afterwards.
         """
-        if test_input is not None and self.state != 'driving':
+        if probe_input is not None and self.state != 'driving':
             return False
-        self.test_input = test_input
+        self.probe_input = probe_input
         return True
 
     def request_mode(self, name, now):
@@ -684,7 +684,7 @@ class Bridge:
     def _failsafe(self, reason, now, release=False):
         was_driving = self.state in ('driving', 'holding', 'arming')
         self.enabled = False
-        self.test_input = None
+        self.probe_input = None
         self.failsafe = reason
         self.hover.stop()
         self.mapping_in_force = None
@@ -785,7 +785,7 @@ class Bridge:
         att, pos = self.attitude, self.position
         dt = 1.0 / self.config.rate_hz
         airborne = self.hover.airborne
-        test = self.test_input
+        test = self.probe_input
         if test is not None and test.pitch_stick is not None:
             pitch = max(-1.0, min(1.0, test.pitch_stick))
             self.pitch.reset(self.plane_pitch(), self.plane_pitch_rate())

@@ -329,17 +329,17 @@ def test_missing_autopilot_parameters_refuse_enable_with_their_names():
     assert not ok and 'MOT_THST_HOVER' in why and 'configured' in why
 
 
-def test_a_test_input_replaces_the_pitch_stick_and_ends_with_a_failsafe():
+def test_a_probe_input_replaces_the_pitch_stick_and_ends_with_a_failsafe():
     bridge, link = flying(failsafe_action='release')
     bridge.hover.airborne = True
-    assert bridge.set_test_input(ProbeInput(pitch_stick=0.1, thrust_scale=1.06))
+    assert bridge.set_probe_input(ProbeInput(pitch_stick=0.1, thrust_scale=1.06))
     bridge.set_command(1.0, G, 0.3)
     bridge.tick(1.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
     assert frame.chan2_raw == 1500 + 20 + 38           # 0.1 of 380 us beyond the dead zone
     bridge.tick(1.3)                                    # stale: failsafe
-    assert bridge.test_input is None
-    assert not bridge.set_test_input(ProbeInput(pitch_stick=0.1))
+    assert bridge.probe_input is None
+    assert not bridge.set_probe_input(ProbeInput(pitch_stick=0.1))
 
 
 def test_extension_channels_use_their_own_ignore_and_release_values():

@@ -185,9 +185,11 @@ def main(argv=None):
     if args.csv:
         write_csv(args.csv, rows, columns)
     if not args.no_plot and args.plot:
-        plot(args.plot, rows, scenario.setpoint,
-             f'{path.name}: eps = {scenario.sim.epsilon:g}, '
-             f'pitch0 = {math.degrees(scenario.sim.pitch0):.1f} deg')
+        title = (f'{path.name}: eps = {scenario.sim.epsilon:g}, '
+                 f'pitch0 = {math.degrees(scenario.sim.pitch0):.1f} deg')
+        if args.mavlink_url:
+            title = f'{path.name} through the bridge on {args.mavlink_url}'
+        plot(args.plot, rows, scenario.setpoint, title)
     summary = summarize(rows, scenario.setpoint)
     if args.backend == 'mavlink':
         summary['flight'] = flight_figures(rows, scenario.setpoint, steps)

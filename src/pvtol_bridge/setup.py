@@ -34,6 +34,7 @@ setup(
     entry_points={
         'console_scripts': [
             'bridge = pvtol_bridge.bridge_node:main',
+            'calibrate = pvtol_bridge.calibrate:main',
         ],
     },
 )

@@ -317,7 +317,7 @@ class Bridge:
         self._yaw0 = None
         self._drive_mode = None
         self._curve = adapter.mapping
-        self.probe_input = None         #: a ProbeInput while ``calibrate`` flies a test
+        self.probe_input = None        #: a ProbeInput while ``calibrate`` flies a test
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
         self.attitude = None           #: the last Attitude
         self.position = None           #: the last Position

@@ -206,6 +206,21 @@ def _refine(cost, start, bounds, rounds=3):
     return x
 
 
+def _fit_response(simulate, measured, grid, bounds):
+    """
+    Fit a response's parameters: the best of ``grid``, refined within ``bounds``.
+
+    ``simulate(params)`` gives the unit-gain response at the sample times; the gain is
+    linear and fitted by least squares for each.  Returns (params, gain, rms).
+    """
+    def cost(p):
+        return _gain_fit(simulate(p), measured)[1]
+    best = min(grid, key=cost)
+    params = _refine(cost, best, bounds)
+    gain, rms = _gain_fit(simulate(params), measured)
+    return params, gain, rms
+
+
 def fit_angle_loop(t, setpoint, measured):
     """
     Fit the STABILIZE loop to (times [s], angle setpoints, measured angles) [rad].
@@ -219,14 +234,12 @@ def fit_angle_loop(t, setpoint, measured):
     if max(abs(v) for v in u) <= 0.0:
         raise ValueError('the setpoint never moved: nothing to fit')
 
-    def cost(p):
-        tau1, tau2, delay = p
-        return _gain_fit(simulate_angle_loop(t, u, tau1, max(tau2, 1e-4), delay), y)[1]
-    best = min(((cost((a, b, d)), (a, b, d)) for a in (0.05, 0.1, 0.15, 0.25, 0.4)
-                for b in (0.0, 0.03, 0.08) for d in (0.0, 0.04, 0.08)), key=lambda c: c[0])
-    tau1, tau2, delay = _refine(cost, best[1], ((0.01, 1.0), (0.0, 0.3), (0.0, 0.3)))
+    grid = [(a, b, d) for a in (0.05, 0.1, 0.15, 0.25, 0.4) for b in (0.0, 0.03, 0.08)
+            for d in (0.0, 0.04, 0.08)]
+    (tau1, tau2, delay), gain, rms = _fit_response(
+        lambda p: simulate_angle_loop(t, u, p[0], max(p[1], 1e-4), p[2]), y, grid,
+        ((0.01, 1.0), (0.0, 0.3), (0.0, 0.3)))
     tau1, tau2 = max(tau1, tau2), min(tau1, tau2)
-    gain, rms = _gain_fit(simulate_angle_loop(t, u, tau1, max(tau2, 1e-4), delay), y)
     return AngleFit(gain, tau1, tau2, delay, rms)
 
 
@@ -241,13 +254,11 @@ def fit_rate_loop(t, rate, measured):
     if max(abs(v) for v in rate) <= 0.0:
         raise ValueError('the rate never moved: nothing to fit')
 
-    def cost(p):
-        k, tau, delay = p
-        return _gain_fit(simulate_rate_loop(t, rate, k, max(tau, 1e-3), delay), y)[1]
-    best = min(((cost((k, a, d)), (k, a, d)) for k in (0.0, 0.5, 1.0, 2.0)
-                for a in (0.02, 0.05, 0.12) for d in (0.0, 0.04, 0.08)), key=lambda c: c[0])
-    k, tau, delay = _refine(cost, best[1], ((0.0, 5.0), (0.001, 0.5), (0.0, 0.3)))
-    gain, rms = _gain_fit(simulate_rate_loop(t, rate, k, max(tau, 1e-3), delay), y)
+    grid = [(k, a, d) for k in (0.0, 0.5, 1.0, 2.0) for a in (0.02, 0.05, 0.12)
+            for d in (0.0, 0.04, 0.08)]
+    (k, tau, delay), gain, rms = _fit_response(
+        lambda p: simulate_rate_loop(t, rate, p[0], max(p[1], 1e-3), p[2]), y, grid,
+        ((0.0, 5.0), (0.001, 0.5), (0.0, 0.3)))
     return RateFit(gain, k, max(tau, 1e-3), delay, rms)
 
 

@@ -138,7 +138,9 @@ else:
             self.assertTrue(armed, f'not armed: {self.bridge[-1]}')
             res = self.call('enable', True)
             self.assertTrue(res.success, res.message)
-            spin_until(self.node, lambda: False, 45.0)
+            spin_until(self.node, lambda: abs(self.poses[-1].pose.position.z - 1.0) < 0.03
+                       and abs(self.poses[-1].pose.position.x) < 0.05, 70.0)
+            spin_until(self.node, lambda: False, 3.0)
             p = self.poses[-1].pose.position
             self.assertLess(abs(p.z - 1.0), 0.05, f'z = {p.z}')
             self.assertLess(abs(p.x), 0.1, f'x = {p.x}')

@@ -79,7 +79,8 @@ def _skip_reason():
     return ''
 
 
-pytestmark = pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 'ok')
+pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 'ok'),
+              pytest.mark.timeout(480)]
 
 STEP = (65.0, 1.0, 1.5)
 
@@ -114,14 +115,48 @@ def _quote(arg):
     return "'" + arg.replace("'", "'\\''") + "'"
 
 
+def _report(title, figures):
+    print(f'ArduCopter SITL, {title}:')
+    for name, value in figures.items():
+        bound = BOUNDS.get(name)
+        print(f'  {name:16s} {value:9.4f}' + (f'  (bound {bound:g})' if bound else ''))
+
+
 @pytest.mark.parametrize('mode', ['stabilize', 'acro'])
 def test_arducopter_sitl_holds_the_setpoint_and_follows_a_step(mode, tmp_path):
     summary, rows = _fly(mode, tmp_path)
     figures = flight_figures(rows, (0.0, 1.5), (STEP,))
     assert summary['flight'] == pytest.approx(figures, nan_ok=True)
-    print(f'ArduCopter SITL, {mode.upper()}:')
-    for name, value in figures.items():
-        bound = BOUNDS.get(name)
-        print(f'  {name:16s} {value:9.4f}' + (f'  (bound {bound:g})' if bound else ''))
+    _report(mode.upper(), figures)
     assert not failures(figures), failures(figures)
     assert all(math.isfinite(v) for v in rows['pitch_pwm'] if v == v)
+
+
+def test_arducopter_sitl_through_ros2_launch(tmp_path):
+    """The same flight (STABILIZE) through ros2 launch: the bridge node and the controller."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from ros_env import UNAVAILABLE
+    if UNAVAILABLE:
+        pytest.skip(UNAVAILABLE)
+    import yaml
+    with open(find_config('paper.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 1.5
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(yaml.safe_dump(doc))
+    out = tmp_path / 'ros.json'
+    flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
+              str(scenario), str(find_config('mavlink_ardupilot_sitl.yaml')), str(out)]
+    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(_parm()), '-I0']
+    script = ('ip link set lo up && cd "$1" && shift && '
+              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
+              f'{" ".join(_quote(a) for a in flight)}; status=$?; '
+              'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
+    done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(tmp_path), *sitl],
+                          capture_output=True, text=True, timeout=420)
+    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:])
+    result = json.loads(out.read_text())
+    figures = result['figures']
+    _report('STABILIZE through ros2 launch', figures)
+    assert result['rows'] > 95 * 20 * 0.9            # ~mavlink_out at 20 Hz
+    assert not failures(figures), failures(figures)

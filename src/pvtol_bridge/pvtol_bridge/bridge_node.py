@@ -17,11 +17,16 @@ The bridge node ``pvtol_bridge``: plumbing between ROS topics and ``core.Bridge`
 
 Subscribes ``cmd_accel``; publishes ``pose``, ``imu``, ``~/mavlink_out`` (what it sends:
 the 18 override values, or MANUAL_CONTROL x, y, z, r) and ``/diagnostics``; services
-``~/enable`` and ``~/arm`` (std_srvs/SetBool).  One steady-clock timer at ``rate_hz``
-polls the link and ticks the core with ``time.monotonic()``; every decision is the
-core's.  On shutdown the core's failsafe runs before the link closes.
+``~/enable`` and ``~/arm`` (std_srvs/SetBool).  A reader thread sleeps on the link and
+publishes each ATTITUDE / LOCAL_POSITION_NED sample as it arrives, its header stamped
+with the moment the autopilot took it (``time_boot_ms`` mapped to ROS time by the
+core's ``BootClock``); one steady-clock timer at ``rate_hz`` ticks the core (the
+override stream) with ``time.monotonic()``.  A lock keeps the two from the core at
+once; every decision is the core's.  On shutdown the reader stops and the core's
+failsafe runs before the link closes.
 """
 
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -35,6 +40,7 @@ from pvtol_control.rosnode import changes, declare, result, spin
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.time import Time
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header, Int32MultiArray
 from std_srvs.srv import SetBool
@@ -54,6 +60,7 @@ class BridgeNode(Node):
         except LinkError as error:
             raise ParamError(str(error)) from None
         self.core = Bridge(config, adapter, link, merged)
+        self._lock = threading.Lock()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pose_pub = self.create_publisher(PoseStamped, 'pose', 10)
         self.imu_pub = self.create_publisher(Imu, 'imu', 10)
@@ -66,47 +73,75 @@ class BridgeNode(Node):
         self.timer = self.create_timer(1.0 / config.rate_hz, self._on_tick,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_diag = 0.0
+        self._reading = True
+        self._reader = threading.Thread(target=self._read, name='mavlink_reader', daemon=True)
+        self._reader.start()
         self.get_logger().info(f'MAVLink on {merged["url"]} as system '
                                f'{config.source_system}; failsafe {config.failsafe_action}')
 
     def _on_set_parameters(self, params):
         proposed = dict(self.values, **changes(params))
         try:
-            self.core.reconfigure(proposed)
+            with self._lock:
+                self.core.reconfigure(proposed)
         except ParamError as error:
             return result(False, str(error))
         self.values = proposed
         return result(True)
 
     def _on_cmd(self, msg):
-        self.core.set_command(time.monotonic(), msg.accel.linear.z, msg.accel.angular.y)
+        with self._lock:
+            self.core.set_command(time.monotonic(), msg.accel.linear.z, msg.accel.angular.y)
 
     def _on_enable(self, request, response):
-        response.success, response.message = self.core.request_enable(
-            request.data, time.monotonic())
+        with self._lock:
+            response.success, response.message = self.core.request_enable(
+                request.data, time.monotonic())
         self.get_logger().info(f'enable {request.data}: {response.message}')
         return response
 
     def _on_arm(self, request, response):
-        response.success, response.message = self.core.request_arm(
-            request.data, time.monotonic())
+        with self._lock:
+            response.success, response.message = self.core.request_arm(
+                request.data, time.monotonic())
         self.get_logger().info(f'arm {request.data}: {response.message}')
         return response
 
+    def _read(self):
+        """Reader thread: publish each sample as it arrives, stamped with its sample time."""
+        link = self.core.link
+        while self._reading:
+            link.wait(0.1)
+            with self._lock:
+                if not self._reading:
+                    return
+                samples = self.core.poll(time.monotonic())
+            for sample in samples:
+                stamp = self._ros_stamp(sample.t)
+                if isinstance(sample, PoseSample):
+                    self.pose_pub.publish(self._pose(sample, stamp))
+                else:
+                    self.imu_pub.publish(self._imu(sample, stamp))
+
+    def _ros_stamp(self, t):
+        """ROS time of the monotonic time ``t`` (a sample's), as a message stamp."""
+        ros_now = self.get_clock().now()
+        age_ns = int(round((time.monotonic() - t) * 1e9))
+        return Time(nanoseconds=max(0, ros_now.nanoseconds - max(0, age_ns)),
+                    clock_type=ros_now.clock_type).to_msg()
+
     def _on_tick(self):
         now = time.monotonic()
-        stamp = self.get_clock().now().to_msg()
-        for sample in self.core.poll(now):
-            if isinstance(sample, PoseSample):
-                self.pose_pub.publish(self._pose(sample, stamp))
-            else:
-                self.imu_pub.publish(self._imu(sample, stamp))
-        sent = self.core.tick(now)
+        with self._lock:
+            sent = self.core.tick(now)
+            status = None
+            if now - self._last_diag >= 1.0 or sent.kind == 'release':
+                self._last_diag = now
+                status = self.core.status(now)
         if sent.kind != 'none':
             self.out_pub.publish(Int32MultiArray(data=list(sent.values)))
-        if now - self._last_diag >= 1.0 or sent.kind == 'release':
-            self._last_diag = now
-            self.diag_pub.publish(self._diagnostics(now, stamp))
+        if status is not None:
+            self.diag_pub.publish(self._diagnostics(status))
 
     @staticmethod
     def _orientation(q, pitch):
@@ -117,6 +152,7 @@ class BridgeNode(Node):
         msg.header.stamp = stamp
         msg.header.frame_id = 'world'
         msg.pose.position.x = sample.x
+        msg.pose.position.y = sample.y      # across the plane: the controller ignores it
         msg.pose.position.z = sample.z
         self._orientation(msg.pose.orientation, sample.pitch)
         return msg
@@ -130,8 +166,7 @@ class BridgeNode(Node):
         msg.linear_acceleration_covariance[0] = -1.0   # not measured
         return msg
 
-    def _diagnostics(self, now, stamp):
-        status = self.core.status(now)
+    def _diagnostics(self, status):
         level = DiagnosticStatus.OK
         if status['link'] != 'up':
             level = DiagnosticStatus.ERROR
@@ -141,14 +176,20 @@ class BridgeNode(Node):
         diag = DiagnosticStatus(level=level, name=f'{self.get_name()}: MAVLink',
                                 message=message, hardware_id=self.values['url'])
         diag.values = [KeyValue(key=k, value=str(v)) for k, v in status.items()]
-        return DiagnosticArray(header=Header(stamp=stamp), status=[diag])
+        return DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()),
+                               status=[diag])
 
     def destroy_node(self):
         """Run the failsafe (land or release), close the link, then destroy the node."""
         core = getattr(self, 'core', None)
+        reader = getattr(self, '_reader', None)
+        if reader is not None:
+            self._reading = False
+            reader.join(1.0)
         if core is not None:
-            core.shutdown(time.monotonic())
-            core.link.close()
+            with self._lock:
+                core.shutdown(time.monotonic())
+                core.link.close()
         super().destroy_node()
 
 

@@ -63,6 +63,7 @@ from pvtol_bridge.attitude import ANGLE, AxisModel, DIRECT, hold_stick, PitchAda
 from pvtol_bridge.crossaxis import cross_plane, CrossAxisConfig, CrossAxisHold
 from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
 from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, FAILSAFE_ACTIONS, PROFILES
+from pvtol_bridge.timesync import BootClock
 from pvtol_control import frames
 from pvtol_control.paramspec import build, defaults, ParamError, validate
 
@@ -181,7 +182,12 @@ def configs_from_params(values):
 
 
 class PoseSample(NamedTuple):
-    """A planar pose in ROS units: time [s], x, z [m], pitch [rad], vx, vz [m/s]."""
+    """
+    A planar pose in ROS units: time [s], x, z [m], pitch [rad], vx, vz [m/s].
+
+    The time is when the autopilot took the sample, on the caller's clock (from its
+    ``time_boot_ms``, ``timesync.BootClock``), never later than its arrival.
+    """
 
     t: float
     x: float
@@ -189,10 +195,11 @@ class PoseSample(NamedTuple):
     pitch: float
     vx: float
     vz: float
+    y: float = 0.0      #: across the plane [m] (the out-of-plane hold's; not the paper's)
 
 
 class ImuSample(NamedTuple):
-    """A pitch measurement in ROS units: time [s], pitch [rad], pitch rate [rad/s]."""
+    """A pitch measurement in ROS units: sample time [s], pitch [rad], pitch rate [rad/s]."""
 
     t: float
     pitch: float
@@ -319,6 +326,7 @@ class Bridge:
         self._curve = adapter.mapping
         self.probe_input = None        #: a ProbeInput while ``calibrate`` flies a test
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
+        self.boot_clock = BootClock()  #: the autopilot's time_boot_ms on our clock
         self.attitude = None           #: the last Attitude
         self.position = None           #: the last Position
         self._rx = {}                  #: message type -> last receive time
@@ -473,7 +481,8 @@ class Bridge:
             if not all(map(math.isfinite, values)):
                 return None
             self.attitude = Attitude(now, *values)
-            return ImuSample(now, self.plane_pitch(), self.plane_pitch_rate())
+            taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+            return ImuSample(taken, self.plane_pitch(), self.plane_pitch_rate())
         elif kind == 'LOCAL_POSITION_NED':
             values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
             if self.attitude is None or not all(map(math.isfinite, values)):
@@ -485,7 +494,9 @@ class Bridge:
             if self.state == 'driving':
                 tilt = math.acos(max(-1.0, min(1.0, self._cos_tilt())))
                 self.hover.measure(now, z, vz, tilt)
-            return PoseSample(now, x, z, self.plane_pitch(), vx, vz)
+            taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+            y = cross_plane(msg.x, msg.y, yaw0)
+            return PoseSample(taken, x, z, self.plane_pitch(), vx, vz, y)
         elif kind == 'PARAM_VALUE':
             self._param_value(msg)
         elif kind == 'EXTENDED_SYS_STATE':
@@ -925,6 +936,9 @@ class Bridge:
             'bad_frames': getattr(self.link, 'bad_frames', 0),
             'statustext': self.statustext,
             'last_sent': self.last_sent.kind,
+            'boot_clock_offset': self.boot_clock.offset if self.boot_clock.offset is not None
+            else math.nan,
+            'boot_clock_reboots': self.boot_clock.reboots,
         }
         status.update(self.hover.status(now))
         return status

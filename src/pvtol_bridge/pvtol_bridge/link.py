@@ -24,6 +24,7 @@ an exception.
 
 import hashlib
 import os
+import select
 import socket
 
 os.environ.setdefault('MAVLINK20', '1')
@@ -129,6 +130,31 @@ class MavlinkLink:
             self.conn.clients = {address}
             self.conn.clients_last_alive = {address: 0.0}
             self._pinned = True
+
+    def fileno(self):
+        """Return the file descriptor to wait on (socket or serial port), or None."""
+        port = getattr(self.conn, 'port', None)
+        try:
+            return port.fileno() if port is not None else None
+        except (AttributeError, OSError, ValueError):
+            return None
+
+    def wait(self, timeout):
+        """
+        Block until data may be read or ``timeout`` s pass; return whether it may.
+
+        What a reader thread sleeps on, so telemetry is read as it arrives.  Without a
+        descriptor (an exotic connection) it sleeps the timeout and says True.
+        """
+        fd = self.fileno()
+        if fd is None:
+            select.select([], [], [], timeout)
+            return True
+        try:
+            ready, _, _ = select.select([fd], [], [], timeout)
+        except (OSError, ValueError):
+            return False
+        return bool(ready)
 
     def send(self, message):
         """Pack and send one pymavlink message object; socket errors are swallowed."""

@@ -17,7 +17,7 @@ Launch the PVTOL suite: the controller and a backend (the sim, or the MAVLink br
 
     ros2 launch pvtol_control pvtol.launch.py [backend:=sim|mavlink] [namespace:=pvtol]
         [params_file:=...] [use_sim_time:=false] [realtime_factor:=1.0]
-        [mavlink_params_file:=...] [vehicle_url:=]
+        [mavlink_params_file:=...] [vehicle_url:=] [vehicle_args:=...]
 
 With use_sim_time:=true the sim publishes /clock (at realtime_factor times real time)
 and the controller follows it.  backend:=mavlink starts the bridge and, unless
@@ -72,9 +72,10 @@ def _mavlink_nodes(context, namespace, params_file):
     if not url:
         # The vehicle simulator is a plain MAVLink endpoint, not a ROS node: it reads
         # the plant from params_file and the RC mapping and link from mavlink_params.
+        extra = LaunchConfiguration('vehicle_args').perform(context).split()
         actions.append(ExecuteProcess(
             cmd=[ExecutableInPackage('mavlink_vehicle', 'pvtol_sim'),
-                 '--params-file', params_file, '--params-file', mavlink_params],
+                 '--params-file', params_file, '--params-file', mavlink_params, *extra],
             name='mavlink_vehicle', output='screen', emulate_tty=True))
     return actions
 
@@ -103,5 +104,9 @@ def generate_launch_description():
         DeclareLaunchArgument('vehicle_url', default_value='',
                               description='backend:=mavlink: pymavlink URL of a real vehicle; '
                                           'empty starts the MAVLink vehicle simulator'),
+        DeclareLaunchArgument('vehicle_args', default_value='',
+                              description='backend:=mavlink without vehicle_url: more '
+                                          'arguments of the vehicle simulator (see python -m '
+                                          'pvtol_sim.mavlink_vehicle --help)'),
         OpaqueFunction(function=_nodes),
     ])

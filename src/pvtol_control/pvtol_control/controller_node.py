@@ -16,7 +16,8 @@
 The controller node: pose and imu in, cmd_accel out at 20 Hz on the node clock.
 
 Plumbing only: parameters, message conversion, timers, publishing.  What may be sent
-and why not is decided by ``supervisor.ControllerSupervisor``.
+and why not is decided by ``supervisor.ControllerSupervisor``, which takes each input's
+header stamp as the time it was sampled.
 """
 
 import sys
@@ -35,6 +36,11 @@ from sensor_msgs.msg import Imu
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST, depth=5)
 LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+
+
+def _stamp(msg):
+    """Return the header stamp of ``msg`` in seconds (when the sample was taken)."""
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
 class ControllerNode(Node):
@@ -72,11 +78,11 @@ class ControllerNode(Node):
         q = msg.pose.orientation
         pitch = frames.pitch_from_quaternion(q.x, q.y, q.z, q.w)
         p = msg.pose.position
-        if not self.supervisor.on_pose(self._now(), p.x, p.z, pitch):
+        if not self.supervisor.on_pose(self._now(), p.x, p.z, pitch, _stamp(msg)):
             self.get_logger().warning(self.supervisor.reason, throttle_duration_sec=2.0)
 
     def _on_imu(self, msg):
-        if not self.supervisor.on_imu(self._now(), msg.angular_velocity.y):
+        if not self.supervisor.on_imu(self._now(), msg.angular_velocity.y, _stamp(msg)):
             self.get_logger().warning(self.supervisor.reason, throttle_duration_sec=2.0)
 
     def _on_setpoint(self, msg):

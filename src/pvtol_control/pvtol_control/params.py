@@ -47,6 +47,9 @@ CONTROLLER_PARAMS = (
               -1.0e4, 1.0e4),
     ParamSpec('input_timeout', 0.25, 'pose/imu older than this stop the commands [s]',
               0.01, 10.0),
+    ParamSpec('stamp_tolerance', 0.05,
+              'a pose/imu stamped further than this in the future is refused (clocks of '
+              'two computers not synchronized?) [s]', 0.0, 10.0),
     ParamSpec('max_tilt', math.pi / 3.0,
               'u1 = (r+1)/cos(pitch) uses cos(max_tilt) beyond this |pitch| [rad]', 0.1, 1.5),
     ParamSpec('u1_min', 0.1, 'lower clamp of u1 = thrust/weight', 0.01, 1.0),

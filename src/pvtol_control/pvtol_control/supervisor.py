@@ -16,7 +16,13 @@
 The controller node's behaviour without ROS: inputs, staleness, gains, diagnostics.
 
 ``ControllerSupervisor`` owns a ``Controller`` and decides, on each tick, whether a
-command may be sent: only from fresh, finite pose and imu samples.  It validates
+command may be sent: only from fresh, finite pose and imu samples.  Samples carry the
+time they were taken (the header stamp: the sim's sample time, the bridge's mapping of
+the autopilot's clock); the observer (66) is stepped at those times and staleness is
+their age, so a sample that waited in a queue is seen as old as it is.  A stamp in the
+future (beyond ``stamp_tolerance``) or already older than ``input_timeout`` when it
+arrives is refused with the reason, never trusted silently.  Between two ticks without
+a new pose the command is held (zero-order hold), as a ROS graph holds it anyway.  It validates
 parameter changes (range, consistency and, with ``strict_gains``, the paper's
 constraints) and keeps the numbers /diagnostics reports.  Time is always an argument
 (the node passes its clock, which follows sim time).
@@ -52,8 +58,9 @@ class ControllerSupervisor:
             raise ParamError(f'strict_gains: the gain set {self.gains_text}')
         self.controller = Controller(self.config, (self.values['setpoint_x'],
                                                    self.values['setpoint_z']))
-        self.pose = None            # (t_received, x, z, pitch)
-        self.imu = None             # (t_received, pitch_rate)
+        self.pose = None            # (t_sampled, x, z, pitch)
+        self.imu = None             # (t_sampled, pitch_rate)
+        self._stepped = None        # the pose time the observer was last stepped at
         self.state = 'waiting'      # waiting | active | stale | refused
         self.reason = 'no pose and imu yet'
         self.last_output = None
@@ -97,27 +104,60 @@ class ControllerSupervisor:
         return True, ''
 
     # -- inputs -------------------------------------------------------------------
-    def on_pose(self, now, x, z, pitch):
-        """Record a pose received at ``now``; a non-finite one is dropped and said why."""
+    def on_pose(self, now, x, z, pitch, stamp=None):
+        """
+        Record a pose received at ``now``, taken at ``stamp`` (default: ``now``).
+
+        A non-finite one, or one whose stamp cannot be trusted, is dropped and said why.
+        """
         if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(pitch)):
             self.pose = None
             self._refuse(f'non-finite pose refused (x={x!r}, z={z!r}, pitch={pitch!r})')
             return False
-        self.pose = (now, x, z, pitch)
+        stamp = now if stamp is None else stamp
+        why = self._stamp_refusal('pose', now, stamp)
+        if why:
+            self.pose = None
+            self._refuse(why)
+            return False
+        self.pose = (stamp, x, z, pitch)
         return True
 
-    def on_imu(self, now, pitch_rate):
-        """Record an imu pitch rate received at ``now``; non-finite ones are dropped."""
+    def on_imu(self, now, pitch_rate, stamp=None):
+        """Record an imu pitch rate received at ``now``, taken at ``stamp``; checked too."""
         if not math.isfinite(pitch_rate):
             self.imu = None
             self._refuse(f'non-finite imu pitch rate refused ({pitch_rate!r})')
             return False
-        self.imu = (now, pitch_rate)
+        stamp = now if stamp is None else stamp
+        why = self._stamp_refusal('imu', now, stamp)
+        if why:
+            self.imu = None
+            self._refuse(why)
+            return False
+        self.imu = (stamp, pitch_rate)
         return True
+
+    def _stamp_refusal(self, name, now, stamp):
+        if not math.isfinite(stamp):
+            return f'{name} with a non-finite stamp refused ({stamp!r})'
+        ahead = stamp - now
+        if ahead > self.values['stamp_tolerance']:
+            return (f'{name} stamped {ahead:.3f} s in the future refused (beyond '
+                    f'stamp_tolerance {self.values["stamp_tolerance"]:g} s: are the clocks '
+                    'of the computers synchronized?)')
+        if -ahead > self.values['input_timeout']:
+            return (f'{name} stamped {-ahead:.3f} s ago refused: older than input_timeout '
+                    f'{self.values["input_timeout"]:g} s when it arrived')
+        return ''
 
     def _refuse(self, reason):
         self.state, self.reason = 'refused', reason
+        self._reset()
+
+    def _reset(self):
         self.controller.reset()
+        self._stepped = None
 
     def ages(self, now):
         """Ages [s] of the last pose and imu (None where there is none)."""
@@ -134,7 +174,7 @@ class ControllerSupervisor:
         if missing:
             if self.state != 'refused':
                 self.state, self.reason = 'waiting', 'no ' + ' and '.join(missing) + ' yet'
-            self.controller.reset()
+            self._reset()
             return None
         ages = (('pose', pose_age), ('imu', imu_age))
         stale = [f'{name} {age:.3f} s old' for name, age in ages
@@ -142,15 +182,20 @@ class ControllerSupervisor:
         if stale:
             self.state = 'stale'
             self.reason = ', '.join(stale) + f' (input_timeout {timeout:g} s): no command'
-            self.controller.reset()
+            self._reset()
             return None
-        _, x, z, pitch = self.pose
+        taken, x, z, pitch = self.pose
+        if self._stepped is not None and self.last_output is not None \
+                and taken == self._stepped:
+            self.commands += 1                   # no new pose since the last tick: hold
+            return self.last_output
         try:
-            out = self.controller.step(now, x, z, pitch, self.imu[1])
+            out = self.controller.step(taken, x, z, pitch, self.imu[1])
         except ValueError as error:              # the clock went backwards (sim reset)
-            self.controller.reset()
+            self._reset()
             self.state, self.reason = 'waiting', f'{error}: restarting the observer'
             return None
+        self._stepped = taken
         if not (math.isfinite(out.accel_z) and math.isfinite(out.pitch_accel)):
             self._refuse('the law produced a non-finite command: not sent')
             return None

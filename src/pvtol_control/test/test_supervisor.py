@@ -116,3 +116,25 @@ def test_diagnostics_report_ages_and_saturation():
     assert values['pose_age_s'] == '0.050'
     assert float(values['sigma_b_active_fraction']) == 1.0
     assert 'breaks' in values['gains']
+
+
+def test_stamps_time_the_observer_and_untrustworthy_ones_are_refused():
+    sup = ControllerSupervisor({'input_timeout': 0.25, 'stamp_tolerance': 0.05})
+    # a sample taken at 1.00 that arrives at 1.04 is 0.04 s old at the 1.05 tick
+    sup.on_pose(1.04, 0.0, 0.15, 0.0, stamp=1.0)
+    sup.on_imu(1.04, 0.0, stamp=1.0)
+    assert sup.tick(1.05) is not None
+    assert sup.ages(1.05) == pytest.approx((0.05, 0.05))
+    assert sup.controller._t == 1.0                     # stepped at the sample time
+    held = sup.tick(1.10)                               # no new pose: the command is held
+    assert held is sup.last_output and sup.controller._t == 1.0
+    # a stamp in the future is refused, saying why, and resets the observer
+    assert not sup.on_pose(1.15, 0.0, 0.15, 0.0, stamp=1.30)
+    assert 'future' in sup.reason and 'synchronized' in sup.reason
+    assert sup.tick(1.15) is None
+    # a stamp already older than input_timeout when it arrives is refused too
+    assert not sup.on_imu(1.20, 0.0, stamp=0.80)
+    assert 'older than input_timeout' in sup.reason
+    assert not sup.on_pose(1.20, 0.0, 0.15, 0.0, stamp=math.nan)
+    # good samples resume by themselves
+    assert feed(sup, 1.25) is not None and sup.state == 'active'

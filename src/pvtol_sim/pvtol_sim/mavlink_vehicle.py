@@ -610,6 +610,12 @@ def build_parser():
                         help='flight mode at boot (default: the parameter)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='stop after this many seconds (default: run until Ctrl-C)')
+    parser.add_argument('--monotonic-boot', action='store_true',
+                        help='time_boot_ms on the monotonic clock of the host (for tests: '
+                             'the sample time of every message is then known on this host)')
+    parser.add_argument('--reboot-after', type=float, default=0.0,
+                        help='after this many seconds, restart time_boot_ms from 0 as a '
+                             'rebooting autopilot would (the clock only; for tests)')
     return parser
 
 
@@ -624,16 +630,27 @@ def main(args=None):
         if opts.mode:
             overrides['mode'] = opts.mode
         values, sim = vehicle_params(paths, overrides)
-        start = time.monotonic()
-        vehicle = make_vehicle(values, sim, now=0.0)
+        for name in ('duration', 'reboot_after'):
+            value = getattr(opts, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParamError(f'--{name.replace("_", "-")} must be 0 or more, got {value!r}')
+        start = 0.0 if opts.monotonic_boot else time.monotonic()
+        vehicle = make_vehicle(values, sim, now=time.monotonic() - start)
+        vehicle.boot = 0.0
     except (ParamError, LinkError, FileNotFoundError) as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     print(f'mavlink_vehicle: system {vehicle.config.system_id} on {values["url"]}, '
           f'GCS {vehicle.config.gcs_system_id}, {MODE_NAMES[vehicle.mode]}', file=sys.stderr)
+    began = time.monotonic()
+    rebooted = opts.reboot_after <= 0.0
     try:
-        while opts.duration <= 0.0 or time.monotonic() - start < opts.duration:
+        while opts.duration <= 0.0 or time.monotonic() - began < opts.duration:
             now = time.monotonic() - start
+            if not rebooted and time.monotonic() - began >= opts.reboot_after:
+                vehicle.boot = now            # time_boot_ms starts again from 0
+                rebooted = True
+                print('mavlink_vehicle: simulated reboot of the boot clock', file=sys.stderr)
             vehicle.poll(now)
             vehicle.step(now)
             time.sleep(max(0.0, 0.0025 - (time.monotonic() - start - now)))

@@ -1,0 +1,70 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The boot-clock offset: jitter, a floor delay, drift, a reboot; never a future stamp."""
+
+import math
+import random
+
+from pvtol_bridge.timesync import BootClock
+import pytest
+
+
+def stream(clock, t0, n, boot0=0.0, period=0.02, floor=0.0005, jitter=0.03, seed=1,
+           drift=0.0):
+    """Stamp samples taken every ``period`` s that arrive after floor + a jittery delay."""
+    rng = random.Random(seed)
+    out = []
+    for i in range(n):
+        taken = t0 + i * period
+        boot_ms = (boot0 + i * period * (1.0 + drift)) * 1000.0
+        arrival = taken + floor + rng.expovariate(1.0 / jitter) * (rng.random() < 0.5)
+        out.append((taken, arrival, clock.stamp(arrival, boot_ms)))
+    return out
+
+
+def test_stamps_are_the_sample_times_within_the_floor_delay_despite_jitter():
+    clock = BootClock()
+    samples = stream(clock, 100.0, 500)
+    assert samples[0][2] == samples[0][1]                    # first: its arrival
+    errors = [stamp - taken for taken, _, stamp in samples[50:]]
+    assert max(abs(e) for e in errors) < 0.001               # within 1 ms of the truth
+    assert all(stamp <= arrival for _, arrival, stamp in samples)
+    ages = [arrival - taken for taken, arrival, _ in samples]
+    assert max(ages) > 0.05                                  # the jitter was real
+
+
+def test_a_reboot_starts_afresh_and_resettles_within_two_seconds():
+    clock = BootClock()
+    stream(clock, 100.0, 300, boot0=500.0)
+    after = stream(clock, 106.0, 300, boot0=0.0, seed=2)      # time_boot_ms back to 0
+    assert clock.reboots == 1
+    settled = [stamp - taken for taken, _, stamp in after if taken >= 108.0]
+    assert max(abs(e) for e in settled) < 0.001
+    assert all(stamp <= arrival for _, arrival, stamp in after)
+
+
+def test_it_follows_the_drift_between_the_clocks():
+    clock = BootClock(window=5.0)
+    samples = stream(clock, 0.0, 6000, drift=50e-6)            # 50 ppm, 2 minutes
+    late = [stamp - taken for taken, _, stamp in samples[-500:]]
+    assert max(abs(e) for e in late) < 0.001
+
+
+def test_non_finite_input_gives_the_arrival():
+    clock = BootClock()
+    assert clock.stamp(5.0, math.nan) == 5.0
+    assert math.isnan(clock.stamp(math.nan, 100.0))
+    with pytest.raises(ValueError):
+        BootClock(window=0.0)

@@ -1,0 +1,153 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The real-autopilot flight through ``ros2 launch`` (run by test_sitl.py, inside the namespace).
+
+    python3 sitl_ros_flight.py SCENARIO.yaml MAVLINK.yaml OUT.json
+
+launches ``pvtol.launch.py backend:=mavlink vehicle_url:=tcp:127.0.0.1:5760`` (the
+controller and the bridge node against the SITL started beside it), waits for the
+bridge's link, the autopilot's parameters and telemetry, arms through ``~/arm``
+(retrying while ArduCopter's pre-arm checks still refuse), enables through
+``~/enable``, steps the setpoint to x = 1 m at 65 s on ``setpoint``, and records the
+bridge's ``pose`` and ``~/mavlink_out`` until 95 s.  It writes the rows and the flight
+figures (``pvtol_sim.figures``) as JSON, and says on stderr what it waits for.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PointStamped, PoseStamped
+from pvtol_control import frames
+from pvtol_sim.figures import flight_figures
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Int32MultiArray
+from std_srvs.srv import SetBool
+
+NS = 'pvtol'
+STEP = (65.0, 1.0, 1.5)
+
+
+def say(text):
+    print(f'[sitl_ros_flight] {text}', file=sys.stderr, flush=True)
+
+
+def main(scenario, mavlink, out_path):
+    launch = subprocess.Popen(
+        ['ros2', 'launch', 'pvtol_control', 'pvtol.launch.py', 'backend:=mavlink',
+         f'namespace:={NS}', f'params_file:={scenario}', f'mavlink_params_file:={mavlink}',
+         'vehicle_url:=tcp:127.0.0.1:5760'], start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node('pvtol_sitl_probe')
+    reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    state = {'pose': None, 'diag': {}, 'rows': []}
+    t0 = [None]
+
+    def on_pose(msg):
+        state['pose'] = msg
+
+    def on_out(msg):
+        pose = state['pose']
+        if t0[0] is None or pose is None:
+            return
+        q = pose.pose.orientation
+        p = pose.pose.position
+        pwm = msg.data[1] if len(msg.data) == 18 else 0
+        state['rows'].append((time.monotonic() - t0[0], p.x, p.y, p.z,
+                              frames.pitch_from_quaternion(q.x, q.y, q.z, q.w),
+                              float(pwm) if pwm not in (0, 65535) else math.nan,
+                              float(state['diag'].get('hover_estimate', 'nan'))))
+
+    def on_diag(msg):
+        for s in msg.status:
+            if s.name.endswith('pvtol_bridge: MAVLink'):
+                state['diag'] = {kv.key: kv.value for kv in s.values}
+    node.create_subscription(PoseStamped, f'/{NS}/pose', on_pose, reliable)
+    node.create_subscription(Int32MultiArray, f'/{NS}/pvtol_bridge/mavlink_out', on_out,
+                             reliable)
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, reliable)
+    setpoint = node.create_publisher(PointStamped, f'/{NS}/setpoint', 10)
+
+    def spin_until(condition, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if condition():
+                return True
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return condition()
+
+    def call(service, value):
+        client = node.create_client(SetBool, f'/{NS}/pvtol_bridge/{service}')
+        if not client.wait_for_service(timeout_sec=30.0):
+            raise RuntimeError(f'no {service} service')
+        future = client.call_async(SetBool.Request(data=value))
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+        return future.result()
+
+    try:
+        say('waiting for the link, the autopilot parameters and telemetry')
+        if not spin_until(lambda: state['diag'].get('autopilot_params') == 'in force'
+                          and state['pose'] is not None, 150.0):
+            raise RuntimeError(f'no telemetry or parameters: {state["diag"]}')
+        say('arming')
+        deadline = time.monotonic() + 90.0
+        while state['diag'].get('armed') != 'True':
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'not armed: {state["diag"].get("statustext")}')
+            call('arm', True)
+            spin_until(lambda: state['diag'].get('armed') == 'True', 7.0)
+        res = None
+        for _ in range(20):
+            res = call('enable', True)
+            if res.success:
+                break
+            spin_until(lambda: False, 0.5)
+        if not res.success:
+            raise RuntimeError(f'enable refused: {res.message}')
+        say(res.message)
+        t0[0] = time.monotonic()
+        spin_until(lambda: time.monotonic() - t0[0] >= STEP[0], 200.0)
+        target = PointStamped(point=Point(x=STEP[1], y=0.0, z=STEP[2]))
+        target.header.frame_id = 'world'
+        setpoint.publish(target)
+        say('setpoint step to x = 1 m')
+        spin_until(lambda: time.monotonic() - t0[0] >= 95.0, 100.0)
+        call('enable', False)
+        spin_until(lambda: False, 2.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        os.killpg(launch.pid, signal.SIGINT)
+        try:
+            launch.wait(20.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(launch.pid, signal.SIGKILL)
+    names = ('t', 'x', 'y', 'z', 'pitch', 'pitch_pwm', 'hover')
+    rows = {n: [r[i] for r in state['rows']] for i, n in enumerate(names)}
+    figures = flight_figures(rows, (0.0, 1.5), (STEP,))
+    with open(out_path, 'w') as stream:
+        json.dump({'figures': figures, 'rows': len(state['rows'])}, stream)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main(*sys.argv[1:4]))

@@ -17,6 +17,9 @@ Control step and embedded runner, each against a naive baseline in the same run.
 
 - control step: ``Controller.step`` (observer (66) + laws (4)-(5), (65), plain floats)
   against the same equations written the obvious way with numpy arrays.
+- control step with a jittery period (a ROS timer's dt, or the samples' stamps, is never
+  the same twice, so the observer's transition is computed every tick): the closed form
+  (``observer.transition``) against the 6 x 6 matrix exponential it replaced.
 - runner: simulated seconds per wall second of ``runner.simulate`` on the paper's
   60 s experiment, against the same loop with a numpy-array generic RK4 plant; and the
   trajectory error against a fine-step (20x smaller physics step) reference run.
@@ -30,6 +33,7 @@ import numpy as np
 from pvtol_control import frames
 from pvtol_control.configfiles import find_config
 from pvtol_control.controller import Controller
+from pvtol_control import observer
 from pvtol_control.observer import axis_transition
 from pvtol_sim import runner
 from pvtol_sim.runner import Scenario, simulate
@@ -146,11 +150,35 @@ def bench_runner(scenario, duration=60.0):
     return duration / best, duration / base, error
 
 
+def bench_jittery_step(scenario, n=5000):
+    """Control step with dt varying by +-1 ms: closed-form transition against the expm."""
+    dt = 1.0 / scenario.controller.rate_hz
+
+    def timed(transition):
+        saved = observer.transition
+        observer.transition = transition
+        try:
+            ctrl = Controller(scenario.controller, scenario.setpoint)
+            t = [0.0]
+
+            def step(k):
+                t[0] += dt + 1e-3 * math.sin(1.7 * k)
+                ctrl.step(t[0], 0.3 * math.sin(0.01 * k), 0.1, 0.01, 0.0)
+            return time_per_call(step, n)
+        finally:
+            observer.transition = saved
+    return timed(observer.transition), timed(axis_transition)
+
+
 def run():
     scenario = Scenario.from_file(find_config())
     fast, slow = bench_control_step(scenario)
     print(f'control step: {fast * 1e6:.2f} us; naive numpy baseline {slow * 1e6:.2f} us; '
           f'speed-up {slow / fast:.1f}x (target <= 5 us)')
+    jitter, jitter_expm = bench_jittery_step(scenario)
+    print(f'control step, jittery dt: {jitter * 1e6:.1f} us with the closed-form transition; '
+          f'{jitter_expm * 1e6:.1f} us with the matrix exponential; speed-up '
+          f'{jitter_expm / jitter:.1f}x')
     rtf, base_rtf, error = bench_runner(scenario)
     print(f'runner, 60 s paper run at {scenario.sim.physics_rate_hz:g} Hz physics: '
           f'{rtf:.0f}x real time; numpy-RK4 baseline {base_rtf:.0f}x; '
@@ -158,6 +186,8 @@ def run():
     print(f'runner trajectory error against a 20x finer physics step: {error:.2e} m '
           f'(target <= 1e-6 m)')
     return {'control_step_us': fast * 1e6, 'baseline_control_step_us': slow * 1e6,
+            'jittery_step_us': jitter * 1e6, 'jittery_step_expm_us': jitter_expm * 1e6,
+            'jittery_step_speedup': jitter_expm / jitter,
             'control_step_speedup': slow / fast, 'realtime_factor': rtf,
             'baseline_realtime_factor': base_rtf, 'runner_speedup': rtf / base_rtf,
             'max_error_m': error}

@@ -31,12 +31,18 @@ taken as the straight line between their values at both ends, and
     xh(t + dt) = Phi xh(t) + G0 v(t) + G1 (v(t + dt) - v(t)),   v = [x1, w]^T,
 
 with Phi = e^{A dt} and G0, G1 the blocks of the exponential of an augmented matrix.
-Unlike forward Euler it is stable for any dt and k_ij > 0; unlike holding the older
-measurement (a zero-order hold on x1) it has no half-sample lag, so a vehicle moving at
-constant velocity is estimated without bias.  The acceleration uses the u1 that was
-applied over the interval (the controller's own output after its guards).
+Each tick has its own dt (a ROS timer's, or the samples' stamps'), so ``transition``
+computes them in closed form: A dt = a I + N with a = -k1 dt / 2 and N^2 = r^2 I
+(r = sqrt(k1^2 / 4 - k2) dt, imaginary for complex eigenvalues), so any function of
+A dt is even I + odd N from its values at a -+ r; Phi = phi_0(A dt),
+G0 = dt phi_1(A dt) B and G1 = dt phi_2(A dt) B with phi_k(z) = sum z^n / (n + k)!,
+evaluated stably near zero and Taylor-expanded where the eigenvalues nearly coincide.
+A few microseconds against half a millisecond for the exponential of the 6 x 6
+augmented matrix, which ``axis_transition`` keeps as the reference (the tests hold the
+two together to 1e-12).
 """
 
+import cmath
 import math
 
 
@@ -82,6 +88,66 @@ def axis_transition(k1, k2, dt):
     return phi, g0, g1
 
 
+def _phi(k, z):
+    """phi_k(z) = sum z^n / (n + k)! (phi_0 is e^z): the series near 0, complex z too."""
+    if abs(z) > 0.5:                          # the closed forms lose no digit out here
+        if k == 0:
+            return cmath.exp(z)
+        if k == 1:
+            return (cmath.exp(z) - 1.0) / z
+        return (cmath.exp(z) - 1.0 - z) / (z * z)
+    term = 1.0 / math.factorial(k)
+    total, n = term, 0
+    while abs(term) > 1e-18 * max(1.0, abs(total)):
+        n += 1
+        term = term * z / (n + k)
+        total += term
+    return total
+
+
+def _phi_derivative(k, m, z):
+    """The m-th derivative of phi_k at z (|z| <= 2), by its series."""
+    total = 0.0
+    for n in range(m, 60):
+        total += math.factorial(n) / math.factorial(n - m) * z ** (n - m) / math.factorial(n + k)
+    return total
+
+
+def _split(k, a, r):
+    """(even, odd) parts of phi_k at a -+ r: f(aI + N) = even I + odd N with N^2 = r^2 I."""
+    if abs(r) > 1e-3:
+        plus, minus = _phi(k, a + r), _phi(k, a - r)
+        return 0.5 * (plus + minus), 0.5 * (plus - minus) / r
+    r2 = r * r
+    return (_phi(k, a) + _phi_derivative(k, 2, a) * r2 / 2.0,
+            _phi_derivative(k, 1, a) + _phi_derivative(k, 3, a) * r2 / 6.0)
+
+
+def transition(k1, k2, dt):
+    """
+    (Phi, G0, G1) of ``axis_transition`` in closed form (see the module docstring).
+
+    With A dt = a I + N (a = -k1 dt / 2, N^2 = r^2 I, r = sqrt(k1^2 / 4 - k2) dt, complex
+    for complex eigenvalues): Phi = phi_0(A dt), G0 = dt phi_1(A dt) B and
+    G1 = dt phi_2(A dt) B, each phi_k(A dt) = even I + odd N from phi_k at a -+ r.
+    """
+    a = -0.5 * k1 * dt
+    r = cmath.sqrt(0.25 * k1 * k1 - k2) * dt
+    if abs(r) <= 1e-3 and abs(a) > 2.0:
+        return axis_transition(k1, k2, dt)    # nearly repeated and stiff: the reference
+    n00, n01, n10, n11 = (-k1 * dt - a, dt, -k2 * dt, -a)   # N = A dt - a I
+
+    def matrix(k):
+        even, odd = _split(k, a, r)
+        return ((even + odd * n00).real, (odd * n01).real, (odd * n10).real,
+                (even + odd * n11).real)
+
+    def times_b(m):                           # dt M B, B = [[k1, 0], [k2, 1]]
+        return (dt * (m[0] * k1 + m[1] * k2), dt * m[1], dt * (m[2] * k1 + m[3] * k2),
+                dt * m[3])
+    return matrix(0), times_b(matrix(1)), times_b(matrix(2))
+
+
 class Observer:
     """
     The observer (66) for both axes, in the paper's normalized variables.
@@ -109,8 +175,8 @@ class Observer:
         # A clock's ticks differ in the last bits; a hold within 1 ns of the cached one
         # reuses its matrices (the difference is far below any sensor's resolution).
         if self._dt is None or abs(dt - self._dt) > 1e-9:
-            self._tx = axis_transition(self.k11, self.k12, dt)
-            self._ty = axis_transition(self.k21, self.k22, dt)
+            self._tx = transition(self.k11, self.k12, dt)
+            self._ty = transition(self.k21, self.k22, dt)
             self._dt = dt
         return self._tx, self._ty
 

@@ -102,3 +102,18 @@ def test_observer_refuses_bad_gains():
         Observer(4.0, 0.0, 4.0, 2.0)
     with pytest.raises(ValueError, match='k21'):
         Observer(4.0, 2.0, math.nan, 2.0)
+
+
+def test_the_closed_form_transition_is_the_exponential_to_1e_12():
+    import random
+
+    from pvtol_control.observer import axis_transition, transition
+    rng = random.Random(7)
+    cases = [(4.0, 2.0), (2.0, 1.0), (1.0, 3.0)]          # real, repeated, complex roots
+    cases += [(rng.uniform(0.2, 10.0), rng.uniform(0.2, 20.0)) for _ in range(30)]
+    for k1, k2 in cases:
+        for _ in range(20):
+            dt = rng.uniform(0.002, 0.3)
+            for a, b in zip(axis_transition(k1, k2, dt), transition(k1, k2, dt)):
+                for x, y in zip(a, b):
+                    assert abs(x - y) <= 1e-12 * max(1.0, abs(x)), (k1, k2, dt)

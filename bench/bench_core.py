@@ -30,10 +30,9 @@ import math
 import time
 
 import numpy as np
-from pvtol_control import frames
+from pvtol_control import frames, observer
 from pvtol_control.configfiles import find_config
 from pvtol_control.controller import Controller
-from pvtol_control import observer
 from pvtol_control.observer import axis_transition
 from pvtol_sim import runner
 from pvtol_sim.runner import Scenario, simulate

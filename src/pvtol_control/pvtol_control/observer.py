@@ -106,7 +106,7 @@ def _phi(k, z):
 
 
 def _phi_derivative(k, m, z):
-    """The m-th derivative of phi_k at z (|z| <= 2), by its series."""
+    """Return the m-th derivative of phi_k at z (|z| <= 2), by its series."""
     total = 0.0
     for n in range(m, 60):
         total += math.factorial(n) / math.factorial(n - m) * z ** (n - m) / math.factorial(n + k)

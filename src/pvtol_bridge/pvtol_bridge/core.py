@@ -28,7 +28,8 @@ the paper's model (2) to the controller lives in its own modules, each used here
 - ``hover``: the hover-thrust estimate, so u1 = 1 means hover on the real vehicle;
 - ``attitude``: the attitude-loop inversion, so the pitch acceleration follows u2;
 - ``crossaxis``: the out-of-plane hold on the roll channel (outside the paper);
-- ``rc_mapping``: sticks to PWM through the autopilot's curve and dead zones.
+- ``rc_mapping``: sticks to PWM through the autopilot's curve and dead zones;
+- ``timesync``: when each telemetry sample was taken, from the autopilot's clock.
 
 Safety rules (DESIGN.md, SAFETY CONTRACT):
 

@@ -29,10 +29,12 @@ import math
 import time
 
 from pvtol_bridge.core import ImuSample
+from pvtol_control.params import CONTROLLER_PARAMS
+from pvtol_control.paramspec import defaults
 
-#: The age beyond which the controller ignores telemetry [s] (the controller node's
-#: ``input_timeout`` default).
-INPUT_TIMEOUT = 0.25
+#: The age beyond which the controller ignores telemetry [s]: the controller node's
+#: ``input_timeout`` default, from its one place.
+INPUT_TIMEOUT = defaults(CONTROLLER_PARAMS)['input_timeout']
 MODES = {'STABILIZE': 0, 'ACRO': 1}
 
 

@@ -55,6 +55,29 @@ if UNAVAILABLE is None:
     os.environ['ROS_DOMAIN_ID'] = os.environ.get('PVTOL_TEST_DOMAIN_ID', '77')
 
 
+def private_mavlink_file(folder, share):
+    """
+    Write the mavlink params file of ``share`` with a free loopback UDP port; return it.
+
+    Never the default 14550, which a real ground station on this machine may be using
+    (the ROS domain does not isolate it).
+    """
+    import socket
+
+    import yaml
+    with open(os.path.join(share, 'config', 'mavlink_ardupilot.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        port = sock.getsockname()[1]
+    doc['/**/pvtol_bridge']['ros__parameters']['url'] = f'udpin:127.0.0.1:{port}'
+    doc['/**/pvtol_mavlink_vehicle']['ros__parameters']['url'] = f'udpout:127.0.0.1:{port}'
+    path = os.path.join(folder, 'mavlink.yaml')
+    with open(path, 'w') as stream:
+        yaml.safe_dump(doc, stream)
+    return path
+
+
 def spin_until(node, condition, timeout):
     """Spin ``node`` until ``condition()`` holds or ``timeout`` wall seconds pass."""
     import rclpy

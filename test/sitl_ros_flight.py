@@ -40,6 +40,7 @@ from pvtol_control import frames
 from pvtol_sim.figures import flight_figures
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+import ros_env
 from std_msgs.msg import Int32MultiArray
 from std_srvs.srv import SetBool
 
@@ -88,12 +89,7 @@ def main(scenario, mavlink, out_path):
     setpoint = node.create_publisher(PointStamped, f'/{NS}/setpoint', 10)
 
     def spin_until(condition, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if condition():
-                return True
-            rclpy.spin_once(node, timeout_sec=0.05)
-        return condition()
+        return ros_env.spin_until(node, condition, timeout)
 
     def call(service, value):
         client = node.create_client(SetBool, f'/{NS}/pvtol_bridge/{service}')

@@ -24,7 +24,6 @@ failsafe (LAND by default) and the vehicle reports LAND.
 
 import os
 from pathlib import Path
-import socket
 import sys
 import tempfile
 import unittest
@@ -32,7 +31,7 @@ import unittest
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_env import spin_until, UNAVAILABLE  # noqa: E402
+from ros_env import private_mavlink_file, spin_until, UNAVAILABLE  # noqa: E402
 
 if UNAVAILABLE:
     def test_topic_level_mavlink_backend():
@@ -53,11 +52,6 @@ else:
     NS = 'pvtol'
     SHARE = get_package_share_directory('pvtol_control')
 
-    def free_udp_port():
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-            sock.bind(('127.0.0.1', 0))
-            return sock.getsockname()[1]
-
     def test_files():
         """Paper's gains, a 1 m target, the vehicle level on the ground; a private UDP port."""
         folder = tempfile.mkdtemp(prefix='pvtol_mavlink_test_')
@@ -68,15 +62,7 @@ else:
         scenario = os.path.join(folder, 'level.yaml')
         with open(scenario, 'w') as stream:
             yaml.safe_dump(doc, stream)
-        with open(os.path.join(SHARE, 'config', 'mavlink_ardupilot.yaml')) as stream:
-            doc = yaml.safe_load(stream)
-        port = free_udp_port()      # never the default 14550 a real GCS may be using
-        doc['/**/pvtol_bridge']['ros__parameters']['url'] = f'udpin:127.0.0.1:{port}'
-        doc['/**/pvtol_mavlink_vehicle']['ros__parameters']['url'] = f'udpout:127.0.0.1:{port}'
-        mavlink = os.path.join(folder, 'mavlink.yaml')
-        with open(mavlink, 'w') as stream:
-            yaml.safe_dump(doc, stream)
-        return scenario, mavlink
+        return scenario, private_mavlink_file(folder, SHARE)
 
     @pytest.mark.launch_test
     def generate_test_description():

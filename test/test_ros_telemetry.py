@@ -26,7 +26,6 @@ truth, and how soon after the reboot the stamps are right again.
 
 import os
 from pathlib import Path
-import socket
 import statistics
 import sys
 import tempfile
@@ -36,7 +35,7 @@ import unittest
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_env import spin_until, stamp_s, UNAVAILABLE  # noqa: E402
+from ros_env import private_mavlink_file, spin_until, stamp_s, UNAVAILABLE  # noqa: E402
 
 if UNAVAILABLE:
     def test_topic_level_telemetry_timing():
@@ -52,25 +51,13 @@ else:
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
-    import yaml
 
     NS = 'pvtol'
     SHARE = get_package_share_directory('pvtol_control')
     REBOOT_AFTER = 20.0
 
     def mavlink_file():
-        folder = tempfile.mkdtemp(prefix='pvtol_telemetry_test_')
-        with open(os.path.join(SHARE, 'config', 'mavlink_ardupilot.yaml')) as stream:
-            doc = yaml.safe_load(stream)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-            sock.bind(('127.0.0.1', 0))
-            port = sock.getsockname()[1]
-        doc['/**/pvtol_bridge']['ros__parameters']['url'] = f'udpin:127.0.0.1:{port}'
-        doc['/**/pvtol_mavlink_vehicle']['ros__parameters']['url'] = f'udpout:127.0.0.1:{port}'
-        path = os.path.join(folder, 'mavlink.yaml')
-        with open(path, 'w') as stream:
-            yaml.safe_dump(doc, stream)
-        return path
+        return private_mavlink_file(tempfile.mkdtemp(prefix='pvtol_telemetry_test_'), SHARE)
 
     @pytest.mark.launch_test
     def generate_test_description():

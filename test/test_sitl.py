@@ -93,14 +93,7 @@ def _fly(mode, tmp_path):
               '--flight-mode', mode, '--setpoint', '0', '1.5',
               '--setpoint-step', *(str(v) for v in STEP), '--duration', '95',
               '--csv', str(out), '--no-plot']
-    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(_parm()), '-I0']
-    script = ('ip link set lo up && cd "$1" && shift && '
-              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
-              f'{" ".join(_quote(a) for a in runner)}; status=$?; '
-              'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
-    done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(tmp_path), *sitl],
-                          capture_output=True, text=True, timeout=400)
-    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-2000:])
+    done = _beside_sitl(runner, tmp_path)
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     with open(out, newline='') as stream:
         reader = csv.DictReader(stream)
@@ -109,6 +102,19 @@ def _fly(mode, tmp_path):
             for name, value in row.items():
                 rows[name].append(float(value))
     return summary, rows
+
+
+def _beside_sitl(command, folder, timeout=420):
+    """Run ``command`` in a private network namespace with SITL started beside it."""
+    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(_parm()), '-I0']
+    script = ('ip link set lo up && cd "$1" && shift && '
+              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
+              f'{" ".join(_quote(a) for a in command)}; status=$?; '
+              'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
+    done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(folder), *sitl],
+                          capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:])
+    return done
 
 
 def _quote(arg):
@@ -147,14 +153,7 @@ def test_arducopter_sitl_through_ros2_launch(tmp_path):
     out = tmp_path / 'ros.json'
     flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
               str(scenario), str(find_config('mavlink_ardupilot_sitl.yaml')), str(out)]
-    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(_parm()), '-I0']
-    script = ('ip link set lo up && cd "$1" && shift && '
-              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
-              f'{" ".join(_quote(a) for a in flight)}; status=$?; '
-              'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
-    done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(tmp_path), *sitl],
-                          capture_output=True, text=True, timeout=420)
-    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:])
+    _beside_sitl(flight, tmp_path)
     result = json.loads(out.read_text())
     figures = result['figures']
     _report('STABILIZE through ros2 launch', figures)

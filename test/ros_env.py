@@ -55,12 +55,12 @@ if UNAVAILABLE is None:
     os.environ['ROS_DOMAIN_ID'] = os.environ.get('PVTOL_TEST_DOMAIN_ID', '77')
 
 
-def private_mavlink_file(folder, share):
+def private_mavlink_file(folder, share, **bridge):
     """
     Write the mavlink params file of ``share`` with a free loopback UDP port; return it.
 
     Never the default 14550, which a real ground station on this machine may be using
-    (the ROS domain does not isolate it).
+    (the ROS domain does not isolate it).  ``bridge`` overrides the bridge's parameters.
     """
     import socket
 
@@ -71,6 +71,7 @@ def private_mavlink_file(folder, share):
         sock.bind(('127.0.0.1', 0))
         port = sock.getsockname()[1]
     doc['/**/pvtol_bridge']['ros__parameters']['url'] = f'udpin:127.0.0.1:{port}'
+    doc['/**/pvtol_bridge']['ros__parameters'].update(bridge)
     doc['/**/pvtol_mavlink_vehicle']['ros__parameters']['url'] = f'udpout:127.0.0.1:{port}'
     path = os.path.join(folder, 'mavlink.yaml')
     with open(path, 'w') as stream:

@@ -62,7 +62,10 @@ else:
         scenario = os.path.join(folder, 'level.yaml')
         with open(scenario, 'w') as stream:
             yaml.safe_dump(doc, stream)
-        return scenario, private_mavlink_file(folder, SHARE)
+        # Here the launch, this probe and three nodes share 2 cores: commands reach the
+        # bridge up to 0.13 s apart (its command_gap_max), near the 0.15 s default meant
+        # for a computer that does nothing else.  The watchdog itself is test_core's.
+        return scenario, private_mavlink_file(folder, SHARE, command_timeout=0.3)
 
     @pytest.mark.launch_test
     def generate_test_description():
@@ -127,11 +130,10 @@ else:
             spin_until(self.node, lambda: abs(self.poses[-1].pose.position.z - 1.0) < 0.03
                        and abs(self.poses[-1].pose.position.x) < 0.05, 70.0)
             spin_until(self.node, lambda: False, 3.0)
-            p = self.poses[-1].pose.position
-            self.assertLess(abs(p.z - 1.0), 0.05, f'z = {p.z}')
+            p, status = self.poses[-1].pose.position, self.bridge[-1]
+            self.assertLess(abs(p.z - 1.0), 0.05, f'z = {p.z}; bridge: {status}')
             self.assertLess(abs(p.x), 0.1, f'x = {p.x}')
             self.assertLess(max(abs(s.pose.position.z) for s in self.poses), 1.5)
-            status = self.bridge[-1]
             self.assertEqual(status['override'], 'driving')
             self.assertEqual(status['autopilot_params'], 'in force')
             self.assertEqual(status['hover_phase'], 'air')

@@ -73,6 +73,7 @@ class BridgeNode(Node):
         self.timer = self.create_timer(1.0 / config.rate_hz, self._on_tick,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_diag = 0.0
+        self._failsafe_logged = None
         self._reading = True
         self._reader = threading.Thread(target=self._read, name='mavlink_reader', daemon=True)
         self._reader.start()
@@ -134,10 +135,17 @@ class BridgeNode(Node):
         now = time.monotonic()
         with self._lock:
             sent = self.core.tick(now)
+            failsafe = self.core.failsafe
             status = None
             if now - self._last_diag >= 1.0 or sent.kind == 'release':
                 self._last_diag = now
                 status = self.core.status(now)
+        if failsafe != self._failsafe_logged:
+            # Any source (watchdog, link, the pilot's mode switch); a disable is logged
+            # by its service.
+            self._failsafe_logged = failsafe
+            if failsafe and not failsafe.startswith('disabled'):
+                self.get_logger().error(f'failsafe: {failsafe}')
         if sent.kind != 'none':
             self.out_pub.publish(Int32MultiArray(data=list(sent.values)))
         if status is not None:

@@ -48,6 +48,9 @@ Safety rules (DESIGN.md, SAFETY CONTRACT):
   stops).  A mode change that the bridge did not ask for (the pilot's switch) releases
   at once, whatever ``failsafe_action`` says: the pilot has taken over.  A failsafe
   latches: only a new enable request drives again.
+- Ages are judged by a running bridge: a tick that comes more than ``command_timeout``
+  after the previous one (the bridge's own process stalled, its queued inputs unread)
+  sends nothing and judges the inputs on the next tick, after the queue has been read.
 - Arming only on request, only while not enabled, with the throttle held at minimum
   (the bridge sends throttle-min overrides while it arms).
 - Non-finite commands are dropped before the mapping; PWM is clamped by ``rc_mapping``.
@@ -334,6 +337,10 @@ class Bridge:
         self._requested = {}           #: message id -> last request time
         self._residual = (0.0, 0.0, 0.0)   #: rounding errors carried to the next frame
         self.last_sent = Sent('none', (), 'not started')
+        self._last_tick = None
+        self.tick_gap_max = 0.0        #: the longest time between two ticks [s]
+        self.command_gap_max = 0.0     #: the longest time between two commands since enable
+        self.stalls = 0                #: ticks deferred because the bridge itself stalled
 
     def plane_pitch(self):
         """
@@ -415,6 +422,8 @@ class Bridge:
         if not (math.isfinite(accel_z) and math.isfinite(pitch_accel) and math.isfinite(now)):
             self.rejected_commands += 1
             return False
+        if self.enabled and self.command is not None:
+            self.command_gap_max = max(self.command_gap_max, now - self.command[0])
         self.command = (now, frames.u1_from_thrust_accel(accel_z), pitch_accel)
         return True
 
@@ -537,6 +546,7 @@ class Bridge:
         att, pos = self.attitude, self.position
         self.enabled = True
         self.failsafe = None
+        self.command_gap_max = 0.0
         self._yaw0 = att.yaw
         self._drive_mode = self.custom_mode
         self.mapping_in_force = mapping
@@ -650,6 +660,17 @@ class Bridge:
         if up:
             self._request_streams(now)
             self._request_params(now)
+        gap = None if self._last_tick is None else now - self._last_tick
+        self._last_tick = now
+        if gap is not None:
+            self.tick_gap_max = max(self.tick_gap_max, gap)
+        if self.enabled and gap is not None and gap > self.config.command_timeout:
+            # The bridge itself did not run: a command or sample may wait in its queue.
+            # Judge the inputs one tick later, and send nothing stale meanwhile.
+            self.stalls += 1
+            self.last_sent = Sent('none', (), f'bridge stalled {gap:.2f} s: inputs judged '
+                                  'next tick')
+            return self.last_sent
         if self.enabled:
             if not up:
                 self._failsafe('link lost: no heartbeat for '
@@ -920,6 +941,9 @@ class Bridge:
             'failsafe': self.failsafe or '',
             'failsafe_action': self.config.failsafe_action,
             'command_age': self._age(now, self.command[0] if self.command else None),
+            'command_gap_max': self.command_gap_max,
+            'tick_gap_max': self.tick_gap_max,
+            'stalls': self.stalls,
             'telemetry_age': self._age(now, min(self.attitude.t, self.position.t)
                                        if self.attitude and self.position else None),
             'pitch_mapping': self.mapping_in_force or self.adapter.pitch_mapping,

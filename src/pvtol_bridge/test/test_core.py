@@ -110,13 +110,28 @@ def flying(mode=0, **kw):
     bridge.poll(0.3)
     bridge.tick(0.3)
     assert bridge.state == 'holding'
-    link.inbox = telemetry(1.0)
-    bridge.poll(1.0)
+    for i in range(7, 21):                  # the bridge runs at 20 Hz up to the enable
+        link.inbox = telemetry(0.05 * i)
+        bridge.poll(0.05 * i)
+        bridge.tick(0.05 * i)
     bridge.set_command(1.0, G, 0.0)
     ok, why = bridge.request_enable(True, 1.0)
     assert ok, why
     link.sent.clear()
     return bridge, link
+
+
+def run(bridge, link, t0, t1, command=None):
+    """Run the bridge at 20 Hz from ``t0`` to ``t1`` with fresh telemetry; return the last."""
+    sent, t = None, t0
+    while t <= t1 + 1e-9:
+        link.inbox = telemetry(t)
+        bridge.poll(t)
+        if command is not None:
+            bridge.set_command(t, *command)
+        sent = bridge.tick(t)
+        t += 0.05
+    return sent
 
 
 def values_of(frame):
@@ -231,6 +246,28 @@ def test_stale_commands_release_within_one_tick_of_the_timeout():
     assert frame.chan4_raw == 65535
 
 
+def test_a_stall_of_the_bridge_itself_is_judged_after_its_queue_is_read():
+    bridge, link = flying(failsafe_action='release')
+    run(bridge, link, 1.0, 1.5, command=(G, 0.0))
+    assert bridge.command_gap_max == pytest.approx(0.05)
+    # the bridge's process stops for 0.3 s; a command waits in its queue, read after a tick
+    link.sent.clear()
+    stalled = bridge.tick(1.8)
+    assert stalled.kind == 'none' and 'stalled 0.30 s' in stalled.reason
+    assert link.of('RC_CHANNELS_OVERRIDE') == []        # nothing stale is sent
+    link.inbox = telemetry(1.8)
+    bridge.poll(1.8)
+    bridge.set_command(1.8, G, 0.0)
+    assert bridge.tick(1.85).kind == 'override' and bridge.enabled
+    status = bridge.status(1.85)
+    assert status['stalls'] == 1 and status['tick_gap_max'] == pytest.approx(0.3)
+    assert status['command_gap_max'] == pytest.approx(0.3)
+    # a stalled bridge whose queue holds no command fails safe on the next tick
+    bridge.tick(2.2)
+    assert bridge.enabled
+    assert bridge.tick(2.25).kind == 'release' and 'cmd_accel stale' in bridge.failsafe
+
+
 def test_stale_telemetry_is_a_failsafe():
     bridge, link = flying(failsafe_action='release', telemetry_timeout=0.3)
     t = 1.0
@@ -246,7 +283,7 @@ def test_stale_telemetry_is_a_failsafe():
 
 def test_a_failsafe_latches_until_a_new_enable():
     bridge, link = flying(failsafe_action='release')
-    bridge.tick(1.3)
+    run(bridge, link, 1.05, 1.3)
     assert bridge.state == 'releasing'
     bridge.set_command(1.35, G, 0.0)
     assert bridge.tick(1.35).kind == 'release'
@@ -255,7 +292,7 @@ def test_a_failsafe_latches_until_a_new_enable():
 def test_default_land_requests_land_holds_the_estimated_hover_then_releases():
     bridge, link = flying()
     assert bridge.config.failsafe_action == 'land'
-    bridge.tick(1.3)
+    run(bridge, link, 1.05, 1.3)
     cmd = link.of('COMMAND_LONG')[-1]
     assert (cmd.command, cmd.param1, cmd.param2) == (176, 1.0, 9.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
@@ -337,7 +374,7 @@ def test_a_probe_input_replaces_the_pitch_stick_and_ends_with_a_failsafe():
     bridge.tick(1.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
     assert frame.chan2_raw == 1500 + 20 + 38           # 0.1 of 380 us beyond the dead zone
-    bridge.tick(1.3)                                    # stale: failsafe
+    run(bridge, link, 1.05, 1.3)                        # stale: failsafe
     assert bridge.probe_input is None
     assert not bridge.set_probe_input(ProbeInput(pitch_stick=0.1))
 
@@ -411,7 +448,7 @@ def test_non_finite_commands_are_dropped():
     assert not bridge.set_command(1.01, math.nan, 0.0)
     assert not bridge.set_command(1.01, G, math.inf)
     assert bridge.rejected_commands == 2
-    bridge.tick(1.3)
+    run(bridge, link, 1.05, 1.3)
     assert bridge.state == 'releasing'      # the NaN did not refresh the command
 
 

@@ -110,33 +110,28 @@ class ControllerSupervisor:
 
         A non-finite one, or one whose stamp cannot be trusted, is dropped and said why.
         """
-        if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(pitch)):
-            self.pose = None
-            self._refuse(f'non-finite pose refused (x={x!r}, z={z!r}, pitch={pitch!r})')
-            return False
-        stamp = now if stamp is None else stamp
-        why = self._stamp_refusal('pose', now, stamp)
-        if why:
-            self.pose = None
-            self._refuse(why)
-            return False
-        self.pose = (stamp, x, z, pitch)
-        return True
+        stamp = self._checked('pose', now, stamp, (x, z, pitch),
+                              f'x={x!r}, z={z!r}, pitch={pitch!r}')
+        self.pose = None if stamp is None else (stamp, x, z, pitch)
+        return stamp is not None
 
     def on_imu(self, now, pitch_rate, stamp=None):
         """Record an imu pitch rate received at ``now``, taken at ``stamp``; checked too."""
-        if not math.isfinite(pitch_rate):
-            self.imu = None
-            self._refuse(f'non-finite imu pitch rate refused ({pitch_rate!r})')
-            return False
+        stamp = self._checked('imu pitch rate', now, stamp, (pitch_rate,), repr(pitch_rate))
+        self.imu = None if stamp is None else (stamp, pitch_rate)
+        return stamp is not None
+
+    def _checked(self, name, now, stamp, values, shown):
+        """Return the sample's stamp (``now`` if none), or None: refused and said why."""
+        if not all(math.isfinite(v) for v in values):
+            self._refuse(f'non-finite {name} refused ({shown})')
+            return None
         stamp = now if stamp is None else stamp
-        why = self._stamp_refusal('imu', now, stamp)
+        why = self._stamp_refusal(name.split()[0], now, stamp)
         if why:
-            self.imu = None
             self._refuse(why)
-            return False
-        self.imu = (stamp, pitch_rate)
-        return True
+            return None
+        return stamp
 
     def _stamp_refusal(self, name, now, stamp):
         if not math.isfinite(stamp):

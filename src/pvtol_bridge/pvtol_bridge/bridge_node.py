@@ -36,7 +36,7 @@ from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
 from pvtol_control import frames
 from pvtol_control.paramspec import ParamError
-from pvtol_control.rosnode import changes, declare, result, spin
+from pvtol_control.rosnode import changes, declare, publisher, result, spin
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -62,10 +62,10 @@ class BridgeNode(Node):
         self.core = Bridge(config, adapter, link, merged)
         self._lock = threading.Lock()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.pose_pub = self.create_publisher(PoseStamped, 'pose', 10)
-        self.imu_pub = self.create_publisher(Imu, 'imu', 10)
-        self.out_pub = self.create_publisher(Int32MultiArray, '~/mavlink_out', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pose_pub = publisher(self, PoseStamped, 'pose', 10)
+        self.imu_pub = publisher(self, Imu, 'imu', 10)
+        self.out_pub = publisher(self, Int32MultiArray, '~/mavlink_out', 10)
+        self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AccelStamped, 'cmd_accel', self._on_cmd,
                                  qos_profile_sensor_data)
         self.create_service(SetBool, '~/enable', self._on_enable)

@@ -26,7 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PointStamped, PoseStamped, TwistStamped
 from pvtol_control import frames
 from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME
-from pvtol_control.rosnode import changes, declare, result, spin
+from pvtol_control.rosnode import changes, declare, publisher, result, spin
 from pvtol_control.supervisor import ControllerSupervisor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -56,9 +56,9 @@ class ControllerNode(Node):
         self.create_subscription(PoseStamped, 'pose', self._on_pose, SENSOR_QOS)
         self.create_subscription(Imu, 'imu', self._on_imu, SENSOR_QOS)
         self.create_subscription(PointStamped, 'setpoint', self._on_setpoint, 10)
-        self.cmd_pub = self.create_publisher(AccelStamped, 'cmd_accel', 10)
-        self.vel_pub = self.create_publisher(TwistStamped, 'velocity_estimate', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.cmd_pub = publisher(self, AccelStamped, 'cmd_accel', 10)
+        self.vel_pub = publisher(self, TwistStamped, 'velocity_estimate', 10)
+        self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
         self.create_timer(1.0 / values['rate_hz'], self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self._last_state = None

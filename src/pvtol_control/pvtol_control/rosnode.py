@@ -25,6 +25,7 @@ from pvtol_control.paramspec import ParamError
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
@@ -47,6 +48,20 @@ def declare(node, specs):
     """Declare every spec on ``node``; return the values it starts with, by name."""
     return {s.name: node.declare_parameter(s.name, s.default, descriptor(s)).value
             for s in specs}
+
+
+def publisher(node, msg_type, topic, qos=10):
+    """
+    Create a publisher without rclpy's default event handlers; return it.
+
+    Each handler is a waitable the executor walks on every wake (about 170 a second in
+    the controller), and on a publisher the defaults only repeat what the subscriber
+    on the other end reports itself (incompatible QoS or type).  Subscriptions keep
+    theirs: there a mismatch means our node receives nothing, and it says so.
+    """
+    return node.create_publisher(msg_type, topic, qos,
+                                 event_callbacks=PublisherEventCallbacks(
+                                     use_default_callbacks=False))
 
 
 def result(ok, reason=''):

@@ -22,7 +22,8 @@ steady clock, so it never waits for a clock it publishes itself.
 
 Without commands for ``command_timeout`` the simulated motors stop and the vehicle
 falls (onto the ground when ``ground_contact`` is on), as a vehicle whose autopilot
-loses its input would.
+loses its input would.  ground_truth goes out at the pose rate, the rviz marker with
+every fifth of them.
 """
 
 import sys
@@ -32,7 +33,7 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from pvtol_control import frames
 from pvtol_control.paramspec import ParamError
-from pvtol_control.rosnode import changes, declare, result, spin
+from pvtol_control.rosnode import changes, declare, publisher, result, spin
 from pvtol_sim.params import NODE_NAME, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
@@ -46,6 +47,9 @@ from visualization_msgs.msg import Marker
 
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST, depth=5)
+#: The rviz marker goes with every MARKER_EVERY-th ground truth (10 Hz at the 50 Hz
+#: default pose rate): smooth to the eye, a fifth of the publishing cost.
+MARKER_EVERY = 5
 
 
 class SimNode(Node):
@@ -62,17 +66,18 @@ class SimNode(Node):
             raise ParamError('a node that publishes /clock must not use sim time itself')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, SENSOR_QOS)
-        self.pose_pub = self.create_publisher(PoseStamped, 'pose', 10)
-        self.imu_pub = self.create_publisher(Imu, 'imu', 10)
-        self.truth_pub = self.create_publisher(Odometry, 'ground_truth', 10)
-        self.marker_pub = self.create_publisher(Marker, 'marker', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.clock_pub = self.create_publisher(ClockMsg, '/clock', 10) if self.publish_clock \
+        self.pose_pub = publisher(self, PoseStamped, 'pose', 10)
+        self.imu_pub = publisher(self, Imu, 'imu', 10)
+        self.truth_pub = publisher(self, Odometry, 'ground_truth', 10)
+        self.marker_pub = publisher(self, Marker, 'marker', 10)
+        self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
+        self.clock_pub = publisher(self, ClockMsg, '/clock', 10) if self.publish_clock \
             else None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.sim.tick_period, self._tick, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.refused_commands = 0
+        self._truths = 0
         self.get_logger().info(
             f'physics {config.physics_rate_hz:g} Hz, {self.sim.steps_per_tick} step(s) per '
             f'{self.sim.tick_period * 1e3:.1f} ms tick, eps = {config.epsilon:g}, '
@@ -121,9 +126,10 @@ class SimNode(Node):
             msg.linear_acceleration_covariance[0] = -1.0    # not simulated
             self.imu_pub.publish(msg)
         if out.poses:
-            self._publish_truth(out.t, out.truth)
+            self._truths += 1
+            self._publish_truth(out.t, out.truth, self._truths % MARKER_EVERY == 0)
 
-    def _publish_truth(self, t, truth):
+    def _publish_truth(self, t, truth, marker):
         x, vx, z, vz, pitch, rate = truth
         odom = Odometry()
         odom.header.stamp = self._stamp(t)
@@ -136,6 +142,8 @@ class SimNode(Node):
         odom.twist.twist.linear.x, odom.twist.twist.linear.z = vx, vz
         odom.twist.twist.angular.y = rate
         self.truth_pub.publish(odom)
+        if not marker:
+            return
         marker = Marker()
         marker.header = odom.header
         marker.ns, marker.id = 'pvtol', 0

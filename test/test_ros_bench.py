@@ -1,0 +1,85 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The arithmetic of ``make bench-ros`` (bench/ros_bench.py), without ROS."""
+
+import importlib.util
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / 'bench' / 'ros_bench.py'
+_spec = importlib.util.spec_from_file_location('ros_bench', BENCH)
+ros_bench = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(ros_bench)
+
+
+def test_cpu_seconds_reads_utime_and_stime_past_a_name_with_spaces():
+    tick = os.sysconf('SC_CLK_TCK')
+    line = ('4242 (python3 a (b) c) S 1 4242 4242 0 -1 4194560 100 0 0 0 '
+            f'{3 * tick} {tick // 2} 0 0 20 0 3 0 123 0 0')
+    assert ros_bench.cpu_seconds(line) == pytest.approx(3.5, abs=1.0 / tick)
+
+
+def test_cpu_of_this_process_grows_with_the_work_it_does():
+    before = ros_bench.process_cpu(os.getpid())
+    total = 0
+    for i in range(3_000_000):
+        total += i
+    assert ros_bench.process_cpu(os.getpid()) - before > 0.02
+
+
+def test_period_deviation_finds_the_late_tick():
+    stamps = [0.05 * i for i in range(101)]
+    stamps[50] += 0.004                   # one tick 4 ms late: two periods off by 4 ms
+    p50, p99, worst = ros_bench.period_deviation(stamps, 0.05)
+    assert p50 == pytest.approx(0.0, abs=1e-12)
+    assert worst == pytest.approx(0.004, abs=1e-12)
+    assert p99 == pytest.approx(0.004, abs=1e-12)   # 2 of 100 deviations are in the top 1 %
+
+
+def test_percentile_is_nearest_rank():
+    values = list(range(1, 101))
+    assert ros_bench.percentile(values, 50) == 50
+    assert ros_bench.percentile(values, 99) == 99
+    assert ros_bench.percentile(values, 100) == 100
+    assert ros_bench.percentile([7.0], 99) == 7.0
+
+
+def test_find_node_pid_matches_node_and_namespace(tmp_path):
+    for pid, args in ((11, ['controller', '--ros-args', '-r', '__node:=pvtol_controller',
+                            '-r', '__ns:=/other']),
+                      (12, ['controller', '--ros-args', '-r', '__node:=pvtol_controller',
+                            '-r', '__ns:=/bench']),
+                      (13, ['sim', '--ros-args', '-r', '__node:=pvtol_sim', '-r',
+                            '__ns:=/bench'])):
+        (tmp_path / str(pid)).mkdir()
+        (tmp_path / str(pid) / 'cmdline').write_bytes(b'\0'.join(a.encode() for a in args))
+    (tmp_path / 'self').mkdir()
+    assert ros_bench.find_node_pid('pvtol_controller', 'bench', str(tmp_path)) == 12
+    assert ros_bench.find_node_pid('pvtol_sim', 'bench', str(tmp_path)) == 13
+    assert ros_bench.find_node_pid('pvtol_bridge', 'bench', str(tmp_path)) is None
+
+
+def test_without_ros_it_says_why_and_exits_0():
+    env = {k: v for k, v in os.environ.items() if k not in ('PYTHONPATH', 'AMENT_PREFIX_PATH', 'ROS_DISTRO')}
+    run = subprocess.run([sys.executable, str(BENCH), '--seconds', '1'], env=env,
+                         capture_output=True, text=True, timeout=60)
+    if 'bench-ros skipped' not in run.stdout:
+        pytest.skip('ROS 2 is importable here without PYTHONPATH')
+    assert run.returncode == 0
+    assert 'ROS 2 Jazzy is not sourced' in run.stdout or 'colcon build' in run.stdout

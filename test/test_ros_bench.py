@@ -76,7 +76,8 @@ def test_find_node_pid_matches_node_and_namespace(tmp_path):
 
 
 def test_without_ros_it_says_why_and_exits_0():
-    env = {k: v for k, v in os.environ.items() if k not in ('PYTHONPATH', 'AMENT_PREFIX_PATH', 'ROS_DISTRO')}
+    ros = ('PYTHONPATH', 'AMENT_PREFIX_PATH', 'ROS_DISTRO')
+    env = {k: v for k, v in os.environ.items() if k not in ros}
     run = subprocess.run([sys.executable, str(BENCH), '--seconds', '1'], env=env,
                          capture_output=True, text=True, timeout=60)
     if 'bench-ros skipped' not in run.stdout:

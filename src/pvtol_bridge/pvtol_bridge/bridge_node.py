@@ -40,7 +40,6 @@ from pvtol_control.rosnode import changes, declare, publisher, result, spin
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from rclpy.time import Time
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header, Int32MultiArray
 from std_srvs.srv import SetBool
@@ -74,6 +73,11 @@ class BridgeNode(Node):
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_diag = 0.0
         self._failsafe_logged = None
+        # One message of each kind, filled and published by the reader thread: a new Imu
+        # builds three numpy covariance arrays, at 50 Hz and more.
+        self._pose_msg = PoseStamped(header=Header(frame_id='world'))
+        self._imu_msg = Imu(header=Header(frame_id='base_link'))
+        self._imu_msg.linear_acceleration_covariance[0] = -1.0   # not measured
         self._reading = True
         self._reader = threading.Thread(target=self._read, name='mavlink_reader', daemon=True)
         self._reader.start()
@@ -117,19 +121,16 @@ class BridgeNode(Node):
                 if not self._reading:
                     return
                 samples = self.core.poll(time.monotonic())
+            if not samples:
+                continue
+            # one ROS-clock reading per batch: each sample's stamp is it less its age
+            ros_ns, mono = self.get_clock().now().nanoseconds, time.monotonic()
             for sample in samples:
-                stamp = self._ros_stamp(sample.t)
+                stamp_ns = max(0, ros_ns - max(0, int(round((mono - sample.t) * 1e9))))
                 if isinstance(sample, PoseSample):
-                    self.pose_pub.publish(self._pose(sample, stamp))
+                    self.pose_pub.publish(self._pose(sample, stamp_ns))
                 else:
-                    self.imu_pub.publish(self._imu(sample, stamp))
-
-    def _ros_stamp(self, t):
-        """ROS time of the monotonic time ``t`` (a sample's), as a message stamp."""
-        ros_now = self.get_clock().now()
-        age_ns = int(round((time.monotonic() - t) * 1e9))
-        return Time(nanoseconds=max(0, ros_now.nanoseconds - max(0, age_ns)),
-                    clock_type=ros_now.clock_type).to_msg()
+                    self.imu_pub.publish(self._imu(sample, stamp_ns))
 
     def _on_tick(self):
         now = time.monotonic()
@@ -152,27 +153,23 @@ class BridgeNode(Node):
             self.diag_pub.publish(self._diagnostics(status))
 
     @staticmethod
-    def _orientation(q, pitch):
+    def _stamped(msg, stamp_ns, pitch, q):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         q.x, q.y, q.z, q.w = frames.pitch_quaternion(pitch)
-
-    def _pose(self, sample, stamp):
-        msg = PoseStamped()
-        msg.header.stamp = stamp
-        msg.header.frame_id = 'world'
-        msg.pose.position.x = sample.x
-        msg.pose.position.y = sample.y      # across the plane: the controller ignores it
-        msg.pose.position.z = sample.z
-        self._orientation(msg.pose.orientation, sample.pitch)
         return msg
 
-    def _imu(self, sample, stamp):
-        msg = Imu()
-        msg.header.stamp = stamp
-        msg.header.frame_id = 'base_link'
-        self._orientation(msg.orientation, sample.pitch)
+    def _pose(self, sample, stamp_ns):
+        """Fill the one PoseStamped this thread publishes (publish copies it)."""
+        msg = self._pose_msg
+        p = msg.pose.position
+        p.x, p.y, p.z = sample.x, sample.y, sample.z  # y: across the plane, not for (2)
+        return self._stamped(msg, stamp_ns, sample.pitch, msg.pose.orientation)
+
+    def _imu(self, sample, stamp_ns):
+        """Fill the one Imu this thread publishes (publish copies it)."""
+        msg = self._imu_msg
         msg.angular_velocity.y = sample.pitch_rate
-        msg.linear_acceleration_covariance[0] = -1.0   # not measured
-        return msg
+        return self._stamped(msg, stamp_ns, sample.pitch, msg.orientation)
 
     def _diagnostics(self, status):
         level = DiagnosticStatus.OK

@@ -43,6 +43,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -78,6 +79,12 @@ class SimNode(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.refused_commands = 0
         self._truths = 0
+        # One message of each streamed kind, filled and published by _tick (publish copies
+        # it): new Imu and Odometry messages build their numpy covariance arrays each time.
+        self._pose_msg = PoseStamped(header=Header(frame_id='world'))
+        self._imu_msg = Imu(header=Header(frame_id='base_link'))
+        self._imu_msg.linear_acceleration_covariance[0] = -1.0    # not simulated
+        self._odom_msg = Odometry(header=Header(frame_id='world'), child_frame_id='base_link')
         self.get_logger().info(
             f'physics {config.physics_rate_hz:g} Hz, {self.sim.steps_per_tick} step(s) per '
             f'{self.sim.tick_period * 1e3:.1f} ms tick, eps = {config.epsilon:g}, '
@@ -106,35 +113,27 @@ class SimNode(Node):
         out = self.sim.tick()
         if self.clock_pub is not None:
             self.clock_pub.publish(ClockMsg(clock=self._stamp(out.t)))
+        pose, imu = self._pose_msg, self._imu_msg
         for t, x, z, pitch in out.poses:
-            msg = PoseStamped()
-            msg.header.stamp = self._stamp(t)
-            msg.header.frame_id = 'world'
-            msg.pose.position.x, msg.pose.position.z = x, z
-            q = frames.pitch_quaternion(pitch)
-            o = msg.pose.orientation
-            o.x, o.y, o.z, o.w = q
-            self.pose_pub.publish(msg)
+            pose.header.stamp = self._stamp(t)
+            pose.pose.position.x, pose.pose.position.z = x, z
+            o = pose.pose.orientation
+            o.x, o.y, o.z, o.w = frames.pitch_quaternion(pitch)
+            self.pose_pub.publish(pose)
         for t, rate, pitch in out.imus:
-            msg = Imu()
-            msg.header.stamp = self._stamp(t)
-            msg.header.frame_id = 'base_link'
-            q = frames.pitch_quaternion(pitch)
-            o = msg.orientation
-            o.x, o.y, o.z, o.w = q
-            msg.angular_velocity.y = rate
-            msg.linear_acceleration_covariance[0] = -1.0    # not simulated
-            self.imu_pub.publish(msg)
+            imu.header.stamp = self._stamp(t)
+            o = imu.orientation
+            o.x, o.y, o.z, o.w = frames.pitch_quaternion(pitch)
+            imu.angular_velocity.y = rate
+            self.imu_pub.publish(imu)
         if out.poses:
             self._truths += 1
             self._publish_truth(out.t, out.truth, self._truths % MARKER_EVERY == 0)
 
     def _publish_truth(self, t, truth, marker):
         x, vx, z, vz, pitch, rate = truth
-        odom = Odometry()
+        odom = self._odom_msg
         odom.header.stamp = self._stamp(t)
-        odom.header.frame_id = 'world'
-        odom.child_frame_id = 'base_link'
         odom.pose.pose.position.x, odom.pose.pose.position.z = x, z
         q = frames.pitch_quaternion(pitch)
         o = odom.pose.pose.orientation

@@ -148,15 +148,18 @@ class PitchAdapter:
         self.setpoint = 0.0
         return 0.0
 
-    def step(self, dt, u2, measured_theta, offset=0.0, offset_rate=0.0):
+    def target(self, dt, u2, measured_theta, offset=0.0, offset_rate=0.0):
         """
-        Return the stick in [-1, 1] (autopilot sign) for u2 held over the next ``dt`` s.
+        Return the autopilot's setpoint for u2 held over the next ``dt`` s.
 
-        ``measured_theta`` [rad, ROS] pulls the reference back (``sync_time``).
-        ``offset``, ``offset_rate``: what the vehicle must tilt beyond the reference, and
-        how fast that changes (the tilt that holds the drag of its motion, so the
-        reference is the tilt model (2) sees).  Non-finite input raises ValueError: it
-        must never reach an actuator.
+        An angle [rad] (``angle``) or a body rate [rad/s] (``rate``), autopilot sign
+        (nose up positive), trim included: what an attitude target carries, and what
+        the stick encodes (``stick``).  ``measured_theta`` [rad, ROS] pulls the
+        reference back (``sync_time``).  ``offset``, ``offset_rate``: what the vehicle
+        must tilt beyond the reference, and how fast that changes (the tilt that holds
+        the drag of its motion, so the reference is the tilt model (2) sees).
+        Non-finite input raises ValueError: it must never reach an actuator.  The
+        ``direct`` mapping has no setpoint meaning: ValueError.
         """
         if not (math.isfinite(dt) and dt > 0.0 and math.isfinite(u2)
                 and math.isfinite(measured_theta) and math.isfinite(offset)
@@ -165,20 +168,34 @@ class PitchAdapter:
                              f'theta={measured_theta!r} offset={offset!r}')
         m = self.model
         if m.mapping == DIRECT:
-            self.setpoint = u2
-            return max(-1.0, min(1.0, -u2 / m.accel_max))
+            raise ValueError('the direct mapping has no angle or rate setpoint')
         h = 0.5 * dt
         theta_mid = self.theta + self.rate * h + 0.5 * u2 * h * h + offset + offset_rate * h
         rate_mid = self.rate + u2 * h + offset_rate
         if m.mapping == ANGLE:
             sp = theta_mid + m.lead1 * rate_mid + m.lead2 * u2
-            stick = (m.trim - sp) / m.angle_max
+            out = m.trim - sp
         else:
             sp = rate_mid + m.lead1 * u2 + m.k_level * (theta_mid + m.lead1 * rate_mid)
-            stick = inverse_expo((m.k_level * m.trim - sp) / m.rate_max, m.expo)
+            out = m.k_level * m.trim - sp
         self.setpoint = sp
         self._advance(dt, u2, measured_theta)
-        return max(-1.0, min(1.0, stick))
+        return out
+
+    def step(self, dt, u2, measured_theta, offset=0.0, offset_rate=0.0):
+        """
+        Return the stick in [-1, 1] (autopilot sign) for u2 held over the next ``dt`` s.
+
+        The ``target`` through the stick's meaning (``stick``); ``direct``: the paper's
+        stick = -u2 / ``accel_max``.  Non-finite input raises ValueError.
+        """
+        m = self.model
+        if m.mapping == DIRECT:
+            if not math.isfinite(u2):
+                raise ValueError(f'non-finite or bad input: u2={u2!r}')
+            self.setpoint = u2
+            return max(-1.0, min(1.0, -u2 / m.accel_max))
+        return stick(m, self.target(dt, u2, measured_theta, offset, offset_rate))
 
     def _advance(self, dt, u2, measured):
         m = self.model
@@ -200,32 +217,50 @@ class PitchAdapter:
         self.theta, self.rate = theta, rate
 
 
-def probe_stick(model, value):
+def stick(model, value):
     """
-    Stick for a step test: an autopilot angle [rad] (``angle``) or rate [rad/s] (``rate``).
+    Return the stick in [-1, 1] that asks the autopilot for ``value`` (autopilot sign).
 
-    Autopilot sign; the rate is the stick's, before the trainer's levelling.
+    ``angle``: a lean angle [rad], full stick ANGLE_MAX; ``rate``: a body rate [rad/s]
+    through ACRO's expo, full stick ACRO_RP_RATE (the rate before the trainer's
+    levelling).  ``direct`` has no such meaning: ValueError.
     """
     if model.mapping == ANGLE:
         return max(-1.0, min(1.0, value / model.angle_max))
     if model.mapping == RATE:
         return inverse_expo(value / model.rate_max, model.expo)
-    raise ValueError(f'no step test for the {model.mapping!r} mapping')
+    raise ValueError(f'no angle or rate stick in the {model.mapping!r} mapping')
+
+
+def probe_stick(model, value):
+    """Stick for a step test: an autopilot angle [rad] or rate [rad/s]; see ``stick``."""
+    if model.mapping == DIRECT:
+        raise ValueError(f'no step test for the {model.mapping!r} mapping')
+    return stick(model, value)
+
+
+def hold_target(model, angle, measured, time_constant=0.5):
+    """
+    Return the setpoint that steers one axis to a tilt ``angle`` [rad] (autopilot sign).
+
+    The tilt is of the thrust, so the autopilot is asked for ``angle + trim``.
+    ``angle``: that angle.  ``rate``: the rate [rad/s] that settles the measured angle
+    ``measured`` there with ``time_constant``, plus the trainer's pull (``k_level``).
+    """
+    target = angle + model.trim
+    if model.mapping == ANGLE:
+        return target
+    if model.mapping == RATE:
+        return model.k_level * target + (target - measured) / time_constant
+    raise ValueError(f'no hold setpoint in the {model.mapping!r} mapping')
 
 
 def hold_stick(model, angle, measured, time_constant=0.5):
     """
     Stick that steers one axis to a tilt ``angle`` [rad] (autopilot sign) in either mode.
 
-    The tilt is of the thrust, so the autopilot is asked for ``angle + trim``.
-    ``angle``: the stick is that angle.  ``rate``: the rate that settles the measured
-    angle ``measured`` there with ``time_constant``, plus the trainer's pull, through
-    the expo.  ``direct`` has no lean-angle meaning and gives 0.
+    ``hold_target`` through ``stick``; ``direct`` has no lean-angle meaning and gives 0.
     """
-    target = angle + model.trim
-    if model.mapping == ANGLE:
-        return max(-1.0, min(1.0, target / model.angle_max))
-    if model.mapping == RATE:
-        rate = model.k_level * target + (target - measured) / time_constant
-        return inverse_expo(rate / model.rate_max, model.expo)
-    return 0.0
+    if model.mapping == DIRECT:
+        return 0.0
+    return stick(model, hold_target(model, angle, measured, time_constant))

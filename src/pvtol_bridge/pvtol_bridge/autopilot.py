@@ -37,8 +37,11 @@ rate_expo           ACRO_RP_EXPO                 as is
 level_gain          ACRO_BAL_PITCH, ACRO_TRAINER ACRO_BAL_PITCH if ACRO_TRAINER != 0, else 0
 ==================  ===========================  =========================================
 
-ACRO_THR_MID, when positive, replaces MOT_THST_HOVER as the curve's mid stick in ACRO
-(``ModeAcro::throttle_hover``); it is read too.  PX4: MPC_THR_HOVER (hover_throttle)
+With ``command_interface: attitude_target`` GUID_OPTIONS and GUID_TIMEOUT are read too:
+enable is refused unless GUID_OPTIONS has bit 3 (8: the thrust field is thrust), and
+GUID_TIMEOUT is shown on /diagnostics.  ACRO_THR_MID, when positive, replaces
+MOT_THST_HOVER as the curve's mid stick in ACRO (``ModeAcro::throttle_hover``); it is
+read too.  PX4: MPC_THR_HOVER (hover_throttle)
 and MPC_MAN_TILT_MAX (angle_max, degrees).  Pure: dicts in, dicts out.
 """
 
@@ -53,6 +56,8 @@ def wanted(profile, values):
         return ('MPC_THR_HOVER', 'MPC_MAN_TILT_MAX')
     names = ['MOT_THST_HOVER', 'ANGLE_MAX', 'ATC_ANGLE_BOOST', 'ACRO_RP_RATE', 'ACRO_RP_EXPO',
              'ACRO_BAL_PITCH', 'ACRO_TRAINER', 'ACRO_THR_MID']
+    if values.get('command_interface') == 'attitude_target':
+        names += ['GUID_OPTIONS', 'GUID_TIMEOUT']
     t = values['throttle_channel']
     names += [f'RC{t}_{k}' for k in ('MIN', 'MAX', 'DZ', 'REVERSED')]
     for axis in ('pitch', 'roll'):

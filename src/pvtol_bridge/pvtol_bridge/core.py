@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The bridge core: cmd_accel in, RC overrides out; telemetry in, pose and imu out.
+The bridge core: cmd_accel in, RC overrides or attitude targets out, pose and imu back.
 
 Pure logic over a link object (``link.MavlinkLink`` or a test double with ``send`` and
 ``receive``): no rclpy, no clock.  Every decision takes ``now`` [s] from the caller,
@@ -29,6 +29,8 @@ the paper's model (2) to the controller lives in its own modules, each used here
 - ``attitude``: the attitude-loop inversion, so the pitch acceleration follows u2;
 - ``crossaxis``: the out-of-plane hold on the roll channel (outside the paper);
 - ``rc_mapping``: sticks to PWM through the autopilot's curve and dead zones;
+- ``attitude_target``: the same setpoints as SET_ATTITUDE_TARGET, no sticks
+  (``command_interface: attitude_target``);
 - ``timesync``: when each telemetry sample was taken, from the autopilot's clock.
 
 Safety rules (DESIGN.md, SAFETY CONTRACT):
@@ -53,6 +55,14 @@ Safety rules (DESIGN.md, SAFETY CONTRACT):
   sends nothing and judges the inputs on the next tick, after the queue has been read.
 - Arming only on request, only while not enabled, with the throttle held at minimum
   (the bridge sends throttle-min overrides while it arms).
+- ``command_interface: attitude_target``: enable hands the sticks back, asks for
+  GUIDED_NOGPS (PX4: streams ``offboard_lead`` first, then asks for OFFBOARD) and
+  streams SET_ATTITUDE_TARGET each tick; refused, with the reason, unless GUID_OPTIONS
+  (read from the autopilot) has bit 3 and the vehicle is in a mode a pilot flies.  A
+  mode other than the one before enable or the one asked ends it as the pilot's
+  switch does; not in the mode within ``mode_timeout``: ``failsafe_action``.  The
+  failsafe ``land`` asks for LAND holding level at the hover estimate, then stops the
+  stream; ``release`` stops the stream and asks for the mode of before enable.
 - Non-finite commands are dropped before the mapping; PWM is clamped by ``rc_mapping``.
 - Telemetry and heartbeats from a system other than the locked vehicle are ignored.
 """
@@ -62,11 +72,13 @@ import math
 import os
 from typing import NamedTuple
 
-from pvtol_bridge import autopilot, rc_mapping
-from pvtol_bridge.attitude import ANGLE, AxisModel, DIRECT, hold_stick, PitchAdapter, RATE
+from pvtol_bridge import attitude_target as target, autopilot, rc_mapping
+from pvtol_bridge.attitude import ANGLE, AxisModel, DIRECT, hold_stick, hold_target
+from pvtol_bridge.attitude import PitchAdapter, RATE
 from pvtol_bridge.crossaxis import cross_plane, CrossAxisConfig, CrossAxisHold
 from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
-from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, FAILSAFE_ACTIONS, PROFILES
+from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, COMMAND_INTERFACES
+from pvtol_bridge.params import FAILSAFE_ACTIONS, PROFILES
 from pvtol_bridge.timesync import BootClock
 from pvtol_control import frames
 from pvtol_control.paramspec import build, defaults, ParamError, validate
@@ -100,6 +112,9 @@ class BridgeConfig:
     """The bridge core's settings (see ``params.BRIDGE_PARAMS`` for meaning and defaults)."""
 
     profile: str = _DEFAULT['profile']
+    command_interface: str = _DEFAULT['command_interface']
+    mode_timeout: float = _DEFAULT['mode_timeout']
+    offboard_lead: float = _DEFAULT['offboard_lead']
     source_system: int = _DEFAULT['source_system']
     source_component: int = _DEFAULT['source_component']
     target_system: int = _DEFAULT['target_system']
@@ -126,6 +141,18 @@ class BridgeConfig:
         if self.autopilot_params not in AUTOPILOT_PARAMS:
             raise ParamError(f'autopilot_params {self.autopilot_params!r} not in '
                              f'{AUTOPILOT_PARAMS}')
+        if self.command_interface not in COMMAND_INTERFACES:
+            raise ParamError(f'command_interface {self.command_interface!r} not in '
+                             f'{COMMAND_INTERFACES}')
+        if (self.attitude_target and self.profile == 'ardupilot'
+                and self.autopilot_params != 'read'):
+            raise ParamError('command_interface attitude_target on ardupilot needs '
+                             'autopilot_params: read (the bridge must see GUID_OPTIONS)')
+
+    @property
+    def attitude_target(self):
+        """Whether the bridge sends SET_ATTITUDE_TARGET rather than sticks."""
+        return self.command_interface == 'attitude_target'
 
 
 @dataclass(frozen=True)
@@ -182,7 +209,11 @@ def configs_from_params(values):
         adapter = Adapter.from_params(merged)
     except ValueError as error:
         raise ParamError(str(error)) from None
-    return build(BridgeConfig, BRIDGE_PARAMS, merged), adapter, merged
+    config = build(BridgeConfig, BRIDGE_PARAMS, merged)
+    if config.attitude_target and adapter.pitch_mapping == DIRECT:
+        raise ParamError('pitch_mapping direct is a stick mapping: with command_interface '
+                         'attitude_target use auto (an attitude quaternion), angle or rate')
+    return config, adapter, merged
 
 
 class PoseSample(NamedTuple):
@@ -241,7 +272,7 @@ class ProbeInput(NamedTuple):
 
 
 class Sent(NamedTuple):
-    """What a tick sent: kind ('override', 'release', 'manual', 'none') and values."""
+    """What a tick sent: kind (override, release, manual, target, mode, none), values."""
 
     kind: str
     values: tuple
@@ -273,6 +304,16 @@ def mode_name(profile, custom_mode):
     if profile == 'px4':
         return PX4_MAIN_MODES.get((custom_mode >> 16) & 0xFF, str(custom_mode))
     return COPTER_MODES.get(custom_mode, str(custom_mode))
+
+
+#: Modes enable may switch from to the attitude-target mode (a pilot's, or it already).
+TARGET_FROM = {'ardupilot': (0, 1, 2, 4, target.GUIDED_NOGPS),
+               'px4': tuple(m << 16 for m in (1, 2, 3, 5, 7)) + (target.PX4_OFFBOARD,)}
+
+
+def target_mode(profile):
+    """Return the custom mode SET_ATTITUDE_TARGET is flown in: GUIDED_NOGPS or OFFBOARD."""
+    return target.PX4_OFFBOARD if profile == 'px4' else target.GUIDED_NOGPS
 
 
 def stick_meaning(profile, custom_mode):
@@ -327,6 +368,12 @@ class Bridge:
         self._release_channels = ()
         self._yaw0 = None
         self._drive_mode = None
+        self._mode_before = None       #: the mode at enable (release goes back to it)
+        self._mode_confirmed = False   #: the heartbeat has shown the mode the bridge drives in
+        self._mode_asked = None        #: when the attitude-target mode was last requested
+        self._enabled_at = None
+        self._release_mode = None      #: attitude_target release: the mode to ask for
+        self._release_target = False   #: the failsafe stops attitude targets (not sticks)
         self._curve = adapter.mapping
         self.probe_input = None        #: a ProbeInput while ``calibrate`` flies a test
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
@@ -482,7 +529,10 @@ class Bridge:
             self.last_heartbeat_rx = now
             self.armed = bool(msg.base_mode & ARMED_FLAG)
             self.custom_mode = msg.custom_mode
-            if self.state == 'driving' and self.custom_mode != self._drive_mode:
+            if self.state == 'driving' and self.custom_mode == self._drive_mode:
+                self._mode_confirmed = True
+            elif self.state == 'driving' and (self._mode_confirmed
+                                              or self.custom_mode != self._mode_before):
                 self._failsafe(f'mode changed to {mode_name(self.config.profile, msg.custom_mode)}'
                                ' (not by the bridge): channels released to the pilot', now,
                                release=True)
@@ -539,18 +589,32 @@ class Bridge:
         why = self._enable_refusal(now)
         if why:
             return False, f'refused: {why}'
-        meaning = stick_meaning(self.config.profile, self.custom_mode)
-        mapping = meaning if self.adapter.pitch_mapping == 'auto' else self.adapter.pitch_mapping
+        cfg = self.config
+        if cfg.attitude_target:
+            meaning = None
+            mapping = ANGLE if self.adapter.pitch_mapping == 'auto' \
+                else self.adapter.pitch_mapping
+        else:
+            meaning = stick_meaning(cfg.profile, self.custom_mode)
+            mapping = meaning if self.adapter.pitch_mapping == 'auto' \
+                else self.adapter.pitch_mapping
         on_ground = (self.state == 'holding'
                      or self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         att, pos = self.attitude, self.position
+        if cfg.attitude_target and self.state in ('holding', 'arming'):
+            self._send_override(release_frame(self._driven_channels()))   # sticks back
         self.enabled = True
         self.failsafe = None
         self.command_gap_max = 0.0
         self._yaw0 = att.yaw
-        self._drive_mode = self.custom_mode
+        self._mode_before = self.custom_mode
+        self._drive_mode = target_mode(cfg.profile) if cfg.attitude_target \
+            else self.custom_mode
+        self._mode_confirmed = self.custom_mode == self._drive_mode
+        self._mode_asked = None
+        self._enabled_at = now
         self.mapping_in_force = mapping
-        self.pitch.model = self.adapter.model(mapping)
+        self.pitch.model = self._axis_model(mapping)
         self.pitch.reset(self.plane_pitch(), self.plane_pitch_rate())
         self.cross.reset(cross_plane(pos.north, pos.east, self._yaw0))
         self._curve = self._curve_for(meaning)
@@ -558,10 +622,27 @@ class Bridge:
         self._land_since = self._release_until = None
         self._residual = (0.0, 0.0, 0.0)
         self.state = 'driving'
-        name = mode_name(self.config.profile, self.custom_mode)
+        name = mode_name(cfg.profile, self.custom_mode)
         search = 'search from the ground' if on_ground else 'estimate'
+        if cfg.attitude_target:
+            kind = 'an attitude quaternion' if mapping == ANGLE else 'body rates'
+            return True, (f'enabled: SET_ATTITUDE_TARGET with {kind} ({mapping} model), '
+                          f'{mode_name(cfg.profile, self._drive_mode)} requested from {name}, '
+                          f'hover {search} from {self.hover_seed:.3f}')
         return True, f'enabled: {mapping} mapping in {name}, hover {search} from ' \
                      f'{self.hover_seed:.3f}'
+
+    def _axis_model(self, mapping, roll=False):
+        """
+        Return the AxisModel of ``mapping`` for the interface in force.
+
+        Attitude targets in GUIDED_NOGPS / OFFBOARD have no ACRO trainer: the rate
+        model's levelling is 0 there.
+        """
+        model = self.adapter.roll_model(mapping) if roll else self.adapter.model(mapping)
+        if self.config.attitude_target and mapping == RATE:
+            model = replace(model, k_level=0.0)
+        return model
 
     def _enable_refusal(self, now):
         if not self.link_up(now):
@@ -581,8 +662,10 @@ class Bridge:
             missing = [n for n in self._params_wanted if n not in self.params_read]
             return (f'autopilot parameters not read yet ({len(missing)} missing: '
                     f'{", ".join(missing[:4])}{"..." if len(missing) > 4 else ""})')
-        meaning = stick_meaning(self.config.profile, self.custom_mode)
         name = mode_name(self.config.profile, self.custom_mode)
+        if self.config.attitude_target:
+            return self._target_refusal(name)
+        meaning = stick_meaning(self.config.profile, self.custom_mode)
         if meaning is None:
             return (f'flight mode {name}: the bridge knows what the sticks mean only in '
                     'STABILIZE (angle) and ACRO (rate)')
@@ -590,6 +673,16 @@ class Bridge:
         if wanted in (ANGLE, RATE) and wanted != meaning:
             return (f'pitch_mapping {wanted} does not fit {name}, where the stick is '
                     f'{"a lean angle" if meaning == ANGLE else "a body rate"}')
+        return ''
+
+    def _target_refusal(self, name):
+        cfg = self.config
+        if self.custom_mode not in TARGET_FROM[cfg.profile]:
+            allowed = ', '.join(mode_name(cfg.profile, m) for m in TARGET_FROM[cfg.profile])
+            return (f'flight mode {name}: attitude_target switches to '
+                    f'{mode_name(cfg.profile, target_mode(cfg.profile))} only from {allowed}')
+        if cfg.profile == 'ardupilot':
+            return target.guid_options_refusal(self.params_read.get('GUID_OPTIONS'))
         return ''
 
     def _curve_for(self, meaning):
@@ -607,8 +700,9 @@ class Bridge:
         ends it.  While a pitch stick is injected the reference pitch follows the
         measured one, so the adapter takes over smoothly afterwards.
         """
-        if probe_input is not None and self.state != 'driving':
-            return False
+        if probe_input is not None and (self.state != 'driving'
+                                        or self.config.attitude_target):
+            return False        # calibrate with rc_override: the loop models are the same
         self.probe_input = probe_input
         return True
 
@@ -681,6 +775,8 @@ class Bridge:
             elif not self.telemetry_fresh(now):
                 self._failsafe('telemetry stale (ATTITUDE or LOCAL_POSITION_NED older than '
                                f'{self.config.telemetry_timeout:g} s)', now)
+        if self.enabled and not self._mode_confirmed:
+            self._ask_target_mode(now)
         if self._arm is not None and up:
             self._tick_arm(now)
         sent = self._output(now, up)
@@ -720,10 +816,12 @@ class Bridge:
         self.probe_input = None
         self.failsafe = reason
         self.hover.stop()
+        self._release_mode = None
         self.mapping_in_force = None
         if not was_driving:
             return
         self._release_channels = self._driven_channels()
+        self._release_target = self.config.attitude_target and self.state == 'driving'
         if self.config.failsafe_action == 'land' and self.armed and not release:
             self.state = 'landing'
             self._land_since = now
@@ -731,6 +829,33 @@ class Bridge:
         else:
             self.state = 'releasing'
             self._release_until = now + self.config.release_duration
+            if self._release_target and not release \
+                    and self._mode_before not in (None, self._drive_mode):
+                self._release_mode = self._mode_before   # hand back to the pilot's mode
+
+    def _mode_command(self, custom_mode):
+        """Send DO_SET_MODE for a heartbeat's ``custom_mode`` (PX4: main and sub mode)."""
+        if self.config.profile == 'px4':
+            params = ((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+        else:
+            params = (custom_mode,)
+        self._command_long(mavlink.MAV_CMD_DO_SET_MODE,
+                           mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *params)
+
+    def _ask_target_mode(self, now):
+        """Ask for GUIDED_NOGPS / OFFBOARD until the heartbeat shows it, or give up."""
+        cfg = self.config
+        waited = now - self._enabled_at
+        name = mode_name(cfg.profile, self._drive_mode)
+        if waited > cfg.mode_timeout:
+            self._failsafe(f'{name} not entered within {cfg.mode_timeout:g} s of enable '
+                           f'({self.statustext or "no status text"})', now)
+            return
+        if cfg.profile == 'px4' and waited < cfg.offboard_lead:
+            return          # PX4 takes OFFBOARD only once the setpoint stream runs
+        if self._mode_asked is None or now - self._mode_asked >= 0.5:
+            self._mode_command(self._drive_mode)
+            self._mode_asked = now
 
     def _request_streams(self, now):
         cfg = self.config
@@ -812,10 +937,46 @@ class Bridge:
         out = self.hover.hover(now)
         return rc_mapping.Sticks(rc_mapping.throttle_for_output(self._curve, out), 0.0, 0.0)
 
+    def _drag_offset(self):
+        """Return (offset, offset rate) of the tilt that holds the drag (``plane_pitch``)."""
+        tilt = -(self.attitude.pitch - self.adapter.hover_pitch)
+        return (self._drag_tilt(tilt),
+                self.adapter.horizontal_drag * math.tan(self.pitch.theta))
+
+    def _cross_angle(self, airborne):
+        """Return the out-of-plane hold's roll [rad, autopilot sign], or None (off, ground)."""
+        pos = self.position
+        if not airborne:
+            self.cross.reset(cross_plane(pos.north, pos.east, self._yaw0))
+            return None
+        if not self.adapter.cross.enabled:
+            return None
+        c, s = math.cos(self._yaw0), math.sin(self._yaw0)
+        y = -pos.north * s + pos.east * c
+        vy = -pos.v_north * s + pos.v_east * c
+        return self.cross.step(y, vy)
+
+    def _thrust_output(self, now, u1, boost):
+        """
+        Return the throttle output [0, 1] that gives the body thrust u1 of model (2).
+
+        u1 = 1 is the hover estimate's throttle (with the climb drag's term); ``boost``:
+        the autopilot divides the output by cos(tilt) itself, so it is multiplied here.
+        """
+        thrust = self.hover.thrust(now, u1, -self.position.v_down)
+        test = self.probe_input
+        if test is not None and test.thrust_scale is not None:
+            thrust *= test.thrust_scale
+        cos_tilt = self._cos_tilt()
+        out = thrust * self.hover.hover(now) * (cos_tilt if boost else 1.0)
+        out = min(max(out, 0.0), 1.0)
+        self.hover.command(now, out if boost else out * cos_tilt)
+        return out
+
     def _command_sticks(self, now):
         """Turn u1, u2 of model (2) into the sticks of this autopilot (the adapter)."""
         _, u1, u2 = self.command
-        att, pos = self.attitude, self.position
+        att = self.attitude
         dt = 1.0 / self.config.rate_hz
         airborne = self.hover.airborne
         test = self.probe_input
@@ -823,31 +984,64 @@ class Bridge:
             pitch = max(-1.0, min(1.0, test.pitch_stick))
             self.pitch.reset(self.plane_pitch(), self.plane_pitch_rate())
         elif airborne:
-            tilt = -(att.pitch - self.adapter.hover_pitch)
-            offset = self._drag_tilt(tilt)
-            offset_rate = self.adapter.horizontal_drag * math.tan(self.pitch.theta)
-            pitch = self.pitch.step(dt, u2, self.plane_pitch(), offset, offset_rate)
+            pitch = self.pitch.step(dt, u2, self.plane_pitch(), *self._drag_offset())
         else:
             pitch = self.pitch.hold(self.plane_pitch(), self.plane_pitch_rate())
-            self.cross.reset(cross_plane(pos.north, pos.east, self._yaw0))
+        angle = self._cross_angle(airborne)
         roll = 0.0
-        if self.adapter.cross.enabled and airborne:
-            c, s = math.cos(self._yaw0), math.sin(self._yaw0)
-            y = -pos.north * s + pos.east * c
-            vy = -pos.v_north * s + pos.v_east * c
-            angle = self.cross.step(y, vy)
-            roll = hold_stick(self.adapter.roll_model(self.mapping_in_force), angle, att.roll) \
-                if self.mapping_in_force != DIRECT else 0.0
-        cos_tilt = self._cos_tilt()
+        if angle is not None and self.mapping_in_force != DIRECT:
+            roll = hold_stick(self._axis_model(self.mapping_in_force, roll=True), angle,
+                              att.roll)
         boost = self.adapter.angle_boost and self.mapping_in_force == ANGLE
-        thrust = self.hover.thrust(now, u1, -pos.v_down)
-        if test is not None and test.thrust_scale is not None:
-            thrust *= test.thrust_scale
-        out = thrust * self.hover.hover(now) * (cos_tilt if boost else 1.0)
-        out = min(max(out, 0.0), 1.0)
-        self.hover.command(now, out if boost else out * cos_tilt)
+        out = self._thrust_output(now, u1, boost)
         return rc_mapping.Sticks(rc_mapping.throttle_for_output(self._curve, out), pitch,
                                  max(-1.0, min(1.0, roll)))
+
+    def _target_boost(self):
+        """Whether the autopilot boosts a target's thrust (ArduCopter: ATC_ANGLE_BOOST)."""
+        return self.config.profile == 'ardupilot' and self.adapter.angle_boost
+
+    def _command_target(self, now):
+        """
+        Turn u1, u2 of model (2) into a SET_ATTITUDE_TARGET (the same adapter, no sticks).
+
+        ``angle``: the attitude (roll of the out-of-plane hold, pitch of the loop
+        inversion, yaw held at enable) as a quaternion; ``rate``: the body rates that
+        the rate model gives, roll and yaw steered back to their targets.
+        """
+        _, u1, u2 = self.command
+        att = self.attitude
+        dt = 1.0 / self.config.rate_hz
+        airborne = self.hover.airborne
+        mapping = self.mapping_in_force
+        if airborne:
+            pitch = self.pitch.target(dt, u2, self.plane_pitch(), *self._drag_offset())
+        else:
+            self.pitch.hold(self.plane_pitch(), self.plane_pitch_rate())
+            pitch = 0.0
+        angle = self._cross_angle(airborne)
+        roll = 0.0
+        if airborne:
+            roll = hold_target(self._axis_model(mapping, roll=True),
+                               0.0 if angle is None else angle, att.roll)
+        out = self._thrust_output(now, u1, self._target_boost())
+        if mapping == ANGLE:
+            return target.angle_target(roll, pitch, self._yaw0, out)
+        return target.rate_target(roll, pitch, target.yaw_hold_rate(att.yaw, self._yaw0), out)
+
+    def _hover_target(self, now):
+        """Return the level attitude target at the hover estimate (while LAND is asked)."""
+        level = self._cos_tilt() if self._target_boost() else 1.0
+        return target.angle_target(self.adapter.hover_roll, self.adapter.hover_pitch,
+                                   self._yaw0 or 0.0, self.hover.hover(now) * level)
+
+    def _send_target(self, value, reason):
+        self.link.send(mavlink.MAVLink_set_attitude_target_message(
+            int(max(0.0, self._last_tick or 0.0) * 1000.0) & 0xFFFFFFFF,   # our time, ms
+            self.target[0], self.target[1],
+            value.type_mask, value.q, value.body_roll_rate, value.body_pitch_rate,
+            value.body_yaw_rate, value.thrust))
+        return Sent('target', tuple(value), reason)
 
     def _send_sticks(self, sticks, reason):
         m = self.mapping
@@ -880,6 +1074,13 @@ class Bridge:
     def _send_release(self):
         if self.target is None:
             return Sent('none', (), 'no vehicle')
+        if self._release_target:
+            if self._release_mode is None or self.custom_mode == self._release_mode:
+                self._release_mode = None
+                return Sent('none', (), 'released (SET_ATTITUDE_TARGET stopped)')
+            self._mode_command(self._release_mode)
+            return Sent('mode', (self._release_mode,), 'released: '
+                        f'{mode_name(self.config.profile, self._release_mode)} requested')
         if self.config.profile == 'px4':
             return Sent('none', (), 'released (MANUAL_CONTROL stopped)')
         values = release_frame(self._release_channels or self._driven_channels())
@@ -903,6 +1104,10 @@ class Bridge:
             return Sent('none', (), 'no vehicle yet')
         state = self.state
         if state == 'driving':
+            if self.config.attitude_target:
+                why = 'driving' if self._mode_confirmed else \
+                    f'driving: {mode_name(self.config.profile, self._drive_mode)} requested'
+                return self._send_target(self._command_target(now), why)
             return self._send_sticks(self._command_sticks(now), 'driving')
         if state in ('arming', 'holding'):
             if not up:
@@ -919,6 +1124,9 @@ class Bridge:
             if self._land_sent is None or now - self._land_sent >= 0.25:
                 self._send_land()
                 self._land_sent = now
+            if self._release_target:
+                return self._send_target(self._hover_target(now),
+                                         'landing: LAND requested, level at hover')
             return self._send_sticks(self._hover_sticks(now),
                                      'landing: LAND requested, hover held')
         if state == 'releasing':
@@ -947,6 +1155,11 @@ class Bridge:
             'telemetry_age': self._age(now, min(self.attitude.t, self.position.t)
                                        if self.attitude and self.position else None),
             'pitch_mapping': self.mapping_in_force or self.adapter.pitch_mapping,
+            'command_interface': self.config.command_interface,
+            'drive_mode': (mode_name(self.config.profile, self._drive_mode)
+                           + ('' if self._mode_confirmed else ' (requested)'))
+            if self.enabled else '',
+            'guid_options': self.params_read.get('GUID_OPTIONS', math.nan),
             'pitch_reference': self.pitch.theta,
             'pitch_reference_limited': self.pitch.limited,
             'out_of_plane_roll': self.cross.angle,

@@ -46,6 +46,7 @@ THROTTLE_CURVES = ('ardupilot', 'px4', 'linear')
 PITCH_MAPPINGS = ('auto', 'angle', 'rate', 'direct')
 FAILSAFE_ACTIONS = ('land', 'release')
 AUTOPILOT_PARAMS = ('read', 'configured')
+COMMAND_INTERFACES = ('rc_override', 'attitude_target')
 
 
 def _centred(name, number, rcmap):
@@ -159,6 +160,17 @@ BRIDGE_PARAMS = (
     ParamSpec('profile', 'ardupilot',
               'ardupilot: RC_CHANNELS_OVERRIDE; px4: MANUAL_CONTROL', read_only=True,
               choices=PROFILES),
+    ParamSpec('command_interface', 'rc_override',
+              'rc_override: RC_CHANNELS_OVERRIDE (px4: MANUAL_CONTROL) in STABILIZE/ACRO; '
+              'attitude_target: SET_ATTITUDE_TARGET in GUIDED_NOGPS (ArduCopter, needs '
+              'GUID_OPTIONS bit 3 = 8) or OFFBOARD (px4), the mode asked for on enable',
+              read_only=True, choices=COMMAND_INTERFACES),
+    ParamSpec('mode_timeout', 3.0, 'attitude_target: give up (failsafe_action) when the '
+              'vehicle has not entered GUIDED_NOGPS / OFFBOARD this long after enable [s]',
+              0.5, 30.0),
+    ParamSpec('offboard_lead', 0.5, 'attitude_target, px4: stream setpoints this long '
+              'before asking for OFFBOARD (PX4 refuses the switch without a stream) [s]',
+              0.1, 5.0),
     ParamSpec('source_system', 255, 'our MAVLink system id (must equal SYSID_MYGCS / '
               'MAV_GCS_SYSID)', 1, 255, read_only=True),
     ParamSpec('source_component', 190, 'our MAVLink component id (190: mission planner)',

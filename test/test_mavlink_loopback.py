@@ -127,10 +127,15 @@ def test_overrides_from_system_255_at_20_hz_with_untouched_channels_at_ignore():
         assert all(1000 <= v <= 2000 for v in values[:3])    # roll, pitch, throttle driven
 
 
-def test_commands_stop_failsafe_reaches_the_vehicle_within_250_ms():
-    bridge, vehicle = pair()
+@pytest.mark.parametrize('interface', ['rc_override', 'attitude_target'])
+def test_commands_stop_failsafe_reaches_the_vehicle_within_250_ms(interface):
+    if interface == 'attitude_target':
+        bridge, vehicle = pair({'guid_options': 8, 'fs_options': 4},
+                               {'command_interface': interface})
+    else:
+        bridge, vehicle = pair()
     try:
-        t = armed_and_enabled(bridge, vehicle)
+        t = enabled_at = armed_and_enabled(bridge, vehicle)
         t = run_until(bridge, vehicle, t, t + 30.0, lambda t: bridge.hover.airborne)
         t = run_until(bridge, vehicle, t, t + 3.0, lambda t: False)      # in the air
         t = run_until(bridge, vehicle, t, t + 0.5, lambda t: False, realtime=True)
@@ -141,6 +146,11 @@ def test_commands_stop_failsafe_reaches_the_vehicle_within_250_ms():
         latency = time.monotonic() - wall_last
         assert vehicle.mode == 9 and 'stale' in bridge.failsafe
         assert t - last_command <= 0.25 and latency <= 0.25, (t - last_command, latency)
+        if interface == 'attitude_target':                # no stick moved after enable
+            assert vehicle.copter.attitude_targets > 50
+            log = [values[:3] for at, _, values in vehicle.override_log if at >= enabled_at]
+            handed_back = log.index((0, 0, 0))           # at enable, with the last hold
+            assert handed_back <= 1 and set(log[handed_back:]) == {(0, 0, 0)}
     finally:
         close(bridge, vehicle)
 

@@ -104,3 +104,46 @@ def test_the_bridge_flies_the_acceptance_with_the_hover_parameter_wrong(mode, wr
     assert not failures(figures), failures(figures)
     assert figures['hover_estimate'] == pytest.approx(TRUE_HOVER, rel=0.005)
     assert vehicle.rejected_overrides == 0
+
+
+def attitude_target_values(mapping):
+    values = sitl_calibration()
+    values.update(hover_seed=0.0, command_interface='attitude_target', pitch_mapping=mapping)
+    return values
+
+
+#: The autopilot an attitude-target user sets up: GUID_OPTIONS 8, and, with no RC
+#: receiver in the simulator, FS_OPTIONS 4 so the radio failsafe leaves GUIDED_NOGPS be.
+GUIDED_SETUP = {'guid_options': 8, 'fs_options': 4}
+
+
+@pytest.mark.parametrize('mapping', ['angle', 'rate'])
+@pytest.mark.parametrize('wrong', [-0.15, 0.15])
+def test_attitude_targets_fly_the_acceptance_in_guided_nogps(mapping, wrong):
+    hover_param = TRUE_HOVER * (1.0 + wrong)
+    figures, rows, bridge, vehicle = fly(attitude_target_values(mapping),
+                                         dict(GUIDED_SETUP, mot_thst_hover=hover_param))
+    print(f'attitude_target {mapping} MOT_THST_HOVER {hover_param:.3f}:',
+          {k: round(v, 4) for k, v in figures.items()})
+    assert not failures(figures), failures(figures)
+    assert 'pitch_pwm_std' not in figures                # no PWM at all
+    assert figures['hover_estimate'] == pytest.approx(TRUE_HOVER, rel=0.005)
+    # every tick after the switch went to the firmware; none came from RC override
+    assert vehicle.copter.attitude_targets >= 95 * 20 - 5
+    assert vehicle.copter.refused_targets <= 3           # the ticks before GUIDED_NOGPS
+    assert vehicle.accepted_overrides <= 20              # arming and the hand-back only
+
+
+def test_attitude_targets_without_guid_options_bit_3_refuse_enable():
+    from pvtol_sim.mavlink_runner import HandshakeError
+    with pytest.raises(HandshakeError, match='GUID_OPTIONS is 0: bit 3'):
+        fly(attitude_target_values('angle'), {'fs_options': 4}, duration=5.0, steps=())
+
+
+def test_attitude_targets_without_a_receiver_or_fs_options_meet_the_radio_failsafe():
+    # the firmware's rule, not the bridge's: RC_OVERRIDE_TIME after the sticks are handed
+    # back there is no RC input, and RC_FS_TIMEOUT later the radio failsafe asks for LAND;
+    # the bridge sees a mode it did not ask for and stops at once
+    from pvtol_sim.mavlink_runner import HandshakeError
+    with pytest.raises(HandshakeError, match='mode changed to LAND'):
+        fly(attitude_target_values('angle'), {'guid_options': 8}, duration=20.0, steps=())

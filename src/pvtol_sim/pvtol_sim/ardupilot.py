@@ -42,6 +42,15 @@ Per axis (pitch, and roll for the out-of-plane motion), small angles:
 - MOT_THST_HOVER shapes the throttle curve only: in manual-throttle modes the
   firmware never learns it (``Copter::update_throttle_hover`` returns early), so the
   throttle that hovers is ``Airframe.hover_throttle``, another number;
+- GUIDED / GUIDED_NOGPS (``GCS_MAVLINK_Copter::handle_message_set_attitude_target``,
+  ``ModeGuided::set_angle``, ``angle_control_run``): SET_ATTITUDE_TARGET only in those
+  modes; the throttle-ignore bit, a quaternion off unit length (1e-3) or body rates
+  given only in part re-initialise the mode (level, climb rate 0) and are refused; a
+  quaternion is flown as STABILIZE's lean angles (``input_quaternion``: the same input
+  shaping), rates as ACRO's without the trainer; the thrust is a climb rate (0.5 =
+  hold, WPNAV_SPEED_UP/DN at the ends) unless GUID_OPTIONS bit 3 (8), then the
+  throttle output with angle boost; after GUID_TIMEOUT without a message: level, climb
+  rate 0; a positive thrust or climb rate spools the motors up;
 - motors: spool-up over MOT_SPOOL_TIME once the throttle is above zero
   (``set_throttle_zero_flag``), thrust following the output with ``thrust_tau``.
 
@@ -52,7 +61,10 @@ Pure: the caller steps it with ``dt`` and the airframe state.
 from dataclasses import dataclass
 import math
 
-STABILIZE, ACRO, ALT_HOLD, LAND = 0, 1, 2, 9
+STABILIZE, ACRO, ALT_HOLD, GUIDED, LAND, GUIDED_NOGPS = 0, 1, 2, 4, 9, 20
+GUIDED_MODES = (GUIDED, GUIDED_NOGPS)
+THRUST_AS_THRUST = 8          #: GUID_OPTIONS bit 3
+CONTINUE_IF_GUIDED = 4        #: FS_OPTIONS bit 2: the radio failsafe leaves GUIDED alone
 
 
 @dataclass(frozen=True)
@@ -85,6 +97,11 @@ class CopterParams:
     acro_bal: float = 1.0                #: ACRO_BAL_PITCH / ROLL
     acro_thr_mid: float = 0.0            #: ACRO_THR_MID (0: use MOT_THST_HOVER)
     mot_spool_time: float = 0.5          #: MOT_SPOOL_TIME [s]
+    guid_options: int = 0                #: GUID_OPTIONS (bit 3, 8: thrust is thrust)
+    guid_timeout: float = 3.0            #: GUID_TIMEOUT [s]
+    wpnav_speed_up: float = 2.5          #: WPNAV_SPEED_UP [m/s]
+    wpnav_speed_dn: float = 1.5          #: WPNAV_SPEED_DN [m/s]
+    fs_options: int = 0                  #: FS_OPTIONS (bit 2, 4: continue in guided)
 
     def param_values(self, channels=(1, 2, 3)):
         """Return the parameters by firmware name, as PARAM_VALUE would carry them."""
@@ -95,7 +112,10 @@ class CopterParams:
                'ACRO_RP_RATE': self.acro_rp_rate, 'ACRO_RP_EXPO': self.acro_rp_expo,
                'ACRO_TRAINER': float(self.acro_trainer), 'ACRO_BAL_PITCH': self.acro_bal,
                'ACRO_BAL_ROLL': self.acro_bal, 'ACRO_THR_MID': self.acro_thr_mid,
-               'MOT_SPOOL_TIME': self.mot_spool_time}
+               'MOT_SPOOL_TIME': self.mot_spool_time, 'GUID_OPTIONS': float(self.guid_options),
+               'GUID_TIMEOUT': self.guid_timeout, 'FS_OPTIONS': float(self.fs_options),
+               'WPNAV_SPEED_UP': self.wpnav_speed_up * 100.0,
+               'WPNAV_SPEED_DN': self.wpnav_speed_dn * 100.0}
         for n, ch in ((roll_n, self.roll), (pitch_n, self.pitch), (thr_n, self.throttle)):
             out.update({f'RC{n}_MIN': float(ch.low), f'RC{n}_TRIM': float(ch.trim),
                         f'RC{n}_MAX': float(ch.high), f'RC{n}_DZ': float(ch.dead_zone),
@@ -219,9 +239,9 @@ def input_shaping_ang_vel(target, desired, accel_max, dt, input_tc=0.0):
     return desired
 
 
-def input_shaping_angle(error, input_tc, accel_max, target_rate, dt):
+def input_shaping_angle(error, input_tc, accel_max, target_rate, dt, desired_rate=0.0):
     """``AC_AttitudeControl::input_shaping_angle``: the rate that closes an angle error."""
-    desired = sqrt_controller(error, 1.0 / max(input_tc, 0.01), accel_max, dt)
+    desired = sqrt_controller(error, 1.0 / max(input_tc, 0.01), accel_max, dt) + desired_rate
     return input_shaping_ang_vel(target_rate, desired, accel_max, dt)
 
 
@@ -244,11 +264,11 @@ class Axis:
         self.target = angle
         self.target_rate = 0.0
 
-    def angle_input(self, angle, dt):
-        """``input_euler_angle_roll_pitch_euler_rate_yaw`` for this axis (rate FF on)."""
+    def angle_input(self, angle, dt, rate_ff=0.0):
+        """``input_euler_angle_roll_pitch_euler_rate_yaw`` / ``input_quaternion`` (FF on)."""
         p = self.params
         self.target_rate = input_shaping_angle(angle - self.target, p.atc_input_tc,
-                                               self.accel_max, self.target_rate, dt)
+                                               self.accel_max, self.target_rate, dt, rate_ff)
         self.target += self.target_rate * dt
 
     def rate_input(self, rate, dt):
@@ -265,8 +285,33 @@ class Axis:
         return clamp((rate_target - rate) / a.rate_tau, -a.accel_limit, a.accel_limit)
 
 
+class GuidedTarget:
+    """The guided attitude state (``guided_angle_state``): what the last message set."""
+
+    def __init__(self, time, roll=0.0, pitch=0.0):
+        self.time = time            #: update_time_ms [s]
+        self.angles = (roll, pitch)  #: (roll, pitch) [rad], or None: fly ``rates``
+        self.rates = (0.0, 0.0)     #: body (roll, pitch) rates [rad/s]
+        self.use_thrust = False
+        self.thrust = 0.0           #: throttle output [-1, 1] (use_thrust)
+        self.climb = 0.0            #: climb rate [m/s] (not use_thrust)
+
+
+def quaternion_is_unit(q):
+    """``Quaternion::is_unit_length``: |1 - |q|^2| < 1e-3."""
+    return abs(1.0 - sum(v * v for v in q)) < 1e-3
+
+
+def quaternion_roll_pitch(q):
+    """Return (roll, pitch) [rad] of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(clamp(2.0 * (w * y - z * x), -1.0, 1.0))
+    return roll, pitch
+
+
 class ArduCopter:
-    """The flight controller in STABILIZE, ACRO and LAND, stepped by the caller."""
+    """The flight controller in STABILIZE, ACRO, GUIDED(_NOGPS) and LAND, stepped by the caller."""
 
     def __init__(self, params=None, airframe=None):
         self.params = params or CopterParams()
@@ -281,13 +326,77 @@ class ArduCopter:
         self._nonzero_since = None
         self._zero_since = None
         self.time = 0.0
+        self.land_speed = 0.5          #: LAND_SPEED [m/s]
+        self.guided = GuidedTarget(0.0)
+        self.attitude_targets = 0      #: SET_ATTITUDE_TARGET taken
+        self.refused_targets = 0       #: refused (mode, bits, quaternion)
 
     def set_mode(self, mode, attitude=(0.0, 0.0)):
-        """Enter ``mode``; ACRO and STABILIZE start their targets at the attitude."""
+        """Enter ``mode``; the targets start at the attitude (guided: level, climb 0)."""
         if mode != self.mode:
             self.mode = mode
             self.roll.reset(attitude[0])
             self.pitch.reset(attitude[1])
+            self.guided = GuidedTarget(self.time)     # angle_control_start
+
+    def set_attitude_target(self, type_mask, q, rates, thrust):
+        """
+        Take a SET_ATTITUDE_TARGET; return whether it was used.
+
+        ``q`` (w, x, y, z), ``rates`` body (roll, pitch, yaw) [rad/s], ``thrust`` as sent;
+        the rules of ``handle_message_set_attitude_target``.
+        """
+        p = self.params
+        if self.mode not in GUIDED_MODES:
+            self.refused_targets += 1
+            return False
+        rate_bits = type_mask & 0b111
+        if type_mask & 0b1000000 or (rate_bits not in (0, 0b111)) or not all(
+                math.isfinite(v) for v in (*q, *rates, thrust)):
+            self.guided = GuidedTarget(self.time)     # mode_guided.init(true)
+            self.refused_targets += 1
+            return False
+        g = GuidedTarget(self.time)
+        if type_mask & 0b10000000:
+            if rate_bits:
+                self.guided = GuidedTarget(self.time)
+                self.refused_targets += 1
+                return False
+            g.angles = None
+        else:
+            if not quaternion_is_unit(q):
+                self.guided = GuidedTarget(self.time)
+                self.refused_targets += 1
+                return False
+            g.angles = quaternion_roll_pitch(q)
+        if rate_bits == 0:
+            g.rates = (rates[0], rates[1])
+        if p.guid_options & THRUST_AS_THRUST:
+            g.use_thrust = True
+            g.thrust = clamp(thrust, -1.0, 1.0)
+        else:
+            t = clamp(thrust, 0.0, 1.0)
+            g.climb = (t - 0.5) * 2.0 * (p.wpnav_speed_up if t > 0.5 else p.wpnav_speed_dn)
+        self.guided = g
+        self.attitude_targets += 1
+        return True
+
+    def _guided_input(self, dt, climb_throttle):
+        """``angle_control_run``: feed the axes; return (throttle, positive, boost)."""
+        p, g = self.params, self.guided
+        if self.time - g.time > p.guid_timeout:        # timeout: level, climb rate 0
+            g.angles, g.rates, g.use_thrust, g.climb = (0.0, 0.0), (0.0, 0.0), False, 0.0
+        if g.angles is None:
+            self.roll.rate_input(g.rates[0], dt)
+            self.pitch.rate_input(g.rates[1], dt)
+        else:
+            self.roll.angle_input(g.angles[0], dt, g.rates[0])
+            self.pitch.angle_input(g.angles[1], dt, g.rates[1])
+        if g.use_thrust:
+            return g.thrust, g.thrust > 0.0, p.atc_angle_boost
+        climb = clamp(g.climb, -p.wpnav_speed_dn, p.wpnav_speed_up)
+        throttle = climb_throttle(climb) if climb_throttle is not None else 0.0
+        return throttle, climb > 0.0 or self.spool >= 1.0, True
 
     def hover_param(self):
         """Return the curve's mid-stick throttle (``ModeAcro::throttle_hover`` in ACRO)."""
@@ -317,13 +426,14 @@ class ArduCopter:
                     rate += sqrt_controller(-limit - angle, gain, axis.accel_max, 0.0)
         return rate
 
-    def update(self, dt, rc, attitude, rates, land_throttle=None):
+    def update(self, dt, rc, attitude, rates, climb_throttle=None):
         """
         Run one loop of ``dt`` s; return (thrust / weight, pitch accel, roll accel).
 
         ``rc``: (roll, pitch, throttle) PWM, None where there is no input; ``attitude``
         (roll, pitch) [rad] and ``rates`` (roll rate, pitch rate) [rad/s], FRD.
-        ``land_throttle``: in LAND, the throttle output the descent controller asks.
+        ``climb_throttle(rate)``: the throttle output the climb-rate controller asks
+        for ``rate`` [m/s] (LAND, guided without thrust).
         """
         p, a = self.params, self.airframe
         self.time += dt
@@ -335,11 +445,15 @@ class ArduCopter:
             self.pitch.reset(attitude[1])
         else:
             if self.mode == LAND:
-                throttle = land_throttle if land_throttle is not None else 0.0
+                throttle = climb_throttle(-self.land_speed) if climb_throttle else 0.0
                 self.roll.angle_input(0.0, dt)
                 self.pitch.angle_input(0.0, dt)
                 boost = True
                 zero = False
+            elif self.mode in GUIDED_MODES:
+                throttle, positive, boost = self._guided_input(dt, climb_throttle)
+                zero = not positive
+                boost = boost and p.atc_angle_boost
             else:
                 control = throttle_control_in(p.throttle, thr_pwm) if thr_pwm else 0
                 zero = control <= 0

@@ -24,7 +24,8 @@ the ArduCopter SITL test and ``python -m pvtol_sim --backend mavlink`` all print
   along and across the plane, from ``settled`` seconds on until the first step;
 - ``max_pitch_deg``: the largest |pitch| of the whole flight;
 - ``pitch_pwm_std``: the standard deviation of the pitch channel's PWM over the same
-  window as ``z_error`` (a limit cycle shows here);
+  window as ``z_error`` (a limit cycle shows here); absent when no PWM was sent (the
+  attitude-target interface);
 - after a step to x_s at t_s: ``step_error`` = |x - x_s| at t_s + ``step_time`` and
   ``step_max_error``, the largest |x - x_s| from then on.
 
@@ -53,9 +54,10 @@ def flight_figures(rows, setpoint, steps=(), window=15.0, settled=20.0, step_tim
         'drift_x': max((abs(rows['x'][i] - x0) for i in hold), default=math.nan),
         'drift_y': max((abs(rows['y'][i] - y0) for i in hold), default=math.nan),
         'max_pitch_deg': math.degrees(max(abs(p) for p in rows['pitch'])),
-        'pitch_pwm_std': statistics.pstdev(pwm) if len(pwm) > 1 else math.nan,
         'hover_estimate': rows['hover'][before[-1]] if before else math.nan,
     }
+    if pwm or not hold:
+        out['pitch_pwm_std'] = statistics.pstdev(pwm) if len(pwm) > 1 else math.nan
     if steps:
         ts, xs, _ = min(steps)
         after = [i for i, ti in enumerate(t) if ti >= ts + step_time]

@@ -90,7 +90,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
 NODE_NAME = 'pvtol_mavlink_vehicle'
 
 STABILIZE, ACRO, LAND = ardupilot.STABILIZE, ardupilot.ACRO, ardupilot.LAND
-MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND'}
+GUIDED_NOGPS = ardupilot.GUIDED_NOGPS
+MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND', GUIDED_NOGPS: 'GUIDED_NOGPS'}
 FORCE_MAGIC = 21196
 _AF = ardupilot.Airframe()
 _CP = ardupilot.CopterParams()
@@ -154,6 +155,12 @@ VEHICLE_PARAMS = (
     ParamSpec('position_noise', 0.002, 'std of the telemetry position noise [m]', 0.0, 1.0),
     ParamSpec('attitude_noise', 0.0005, 'std of the telemetry attitude noise [rad]', 0.0, 0.1),
     ParamSpec('yaw', 0.0, 'heading of the flight plane (NED yaw) [rad]', -math.pi, math.pi),
+    ParamSpec('guid_options', 0, 'GUID_OPTIONS: bit 3 (8) reads the thrust of '
+              'SET_ATTITUDE_TARGET as thrust, else as a climb rate', 0, 65535),
+    ParamSpec('guid_timeout', 3.0, 'GUID_TIMEOUT: without an attitude target for this long '
+              'GUIDED_NOGPS levels and holds the climb rate at 0 [s]', 0.1, 5.0),
+    ParamSpec('fs_options', 0, 'FS_OPTIONS: bit 2 (4) lets GUIDED(_NOGPS) continue on the '
+              'radio failsafe', 0, 65535),
     ParamSpec('land_speed', 0.5, 'LAND descent rate (LAND_SPEED) [m/s]', 0.05, 5.0),
     ParamSpec('heartbeat_rate_hz', 1.0, 'heartbeat rate [Hz]', 0.1, 50.0),
     ParamSpec('seed', 1, 'seed of the noise and disturbance', 0, 2**31 - 1),
@@ -211,7 +218,8 @@ def firmware_from_values(values):
     params = ardupilot.CopterParams(
         roll=centred, pitch=centred, throttle=throttle,
         mot_thst_hover=values['mot_thst_hover'], angle_max_cd=values['angle_max_deg'] * 100.0,
-        acro_trainer=values['acro_trainer'])
+        acro_trainer=values['acro_trainer'], guid_options=values['guid_options'],
+        guid_timeout=values['guid_timeout'], fs_options=values['fs_options'])
     airframe = ardupilot.Airframe(hover_throttle=values['hover_throttle'],
                                   rate_tau=values['rate_tau'],
                                   thrust_tau=values['thrust_tau'])
@@ -228,6 +236,7 @@ class Vehicle:
         params, airframe = firmware
         self.copter = ardupilot.ArduCopter(params, airframe)
         self.copter.mode = ACRO if config.mode == 'acro' else STABILIZE
+        self.copter.land_speed = config.land_speed
         self.sim = sim_config
         self.link = link
         self.plant = Plant(sim_config)
@@ -402,6 +411,8 @@ class Vehicle:
         if copter.mode == LAND:
             self._text('Arm: Mode not armable', mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_DENIED
+        if copter.mode in ardupilot.GUIDED_MODES:     # from the GCS: no throttle checks
+            return self._armed()
         throttle = self.rc(self.THROTTLE, now)
         if throttle is None:
             self._text('PreArm: no RC input (throttle)', mavlink.MAV_SEVERITY_WARNING)
@@ -409,7 +420,10 @@ class Vehicle:
         if ardupilot.throttle_control_in(copter.params.throttle, throttle) > 0:
             self._text('Arm: Throttle too high', mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_DENIED
-        copter.armed = True
+        return self._armed()
+
+    def _armed(self):
+        self.copter.armed = True
         self.failsafe = ''
         self._rc_lost_since = None
         self._text('Arming motors')
@@ -429,25 +443,39 @@ class Vehicle:
                 self._command(msg, now)
             elif kind == 'PARAM_REQUEST_READ':
                 self._param(msg)
+            elif kind == 'SET_ATTITUDE_TARGET':
+                if msg.target_system in (0, self.config.system_id):
+                    self.copter.set_attitude_target(
+                        msg.type_mask, tuple(msg.q),
+                        (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                        msg.thrust)
 
     def _rc_inputs(self, now):
         """Return (roll, pitch, throttle) PWM in force, handling the radio failsafe."""
         throttle = self.rc(self.THROTTLE, now)
-        if throttle is None and self.copter.armed and self.copter.mode != LAND:
+        copter = self.copter
+        if throttle is None and copter.armed and copter.mode != LAND:
             if self._rc_lost_since is None:
                 self._rc_lost_since = now
-            if now - self._rc_lost_since >= self.config.rc_fs_timeout:
+            if now - self._rc_lost_since >= self.config.rc_fs_timeout \
+                    and self.failsafe != 'radio':
                 self.failsafe = 'radio'
-                self._set_mode(LAND, 'Radio Failsafe')
+                if copter.mode in ardupilot.GUIDED_MODES \
+                        and copter.params.fs_options & ardupilot.CONTINUE_IF_GUIDED:
+                    self._text('Radio Failsafe - Continuing Guided Mode',
+                               mavlink.MAV_SEVERITY_WARNING)
+                else:
+                    self._set_mode(LAND, 'Radio Failsafe')
         elif throttle is not None:
             self._rc_lost_since = None
+            if self.failsafe == 'radio':
+                self.failsafe = ''
         return (self.rc(self.ROLL, now), self.rc(self.PITCH, now), throttle)
 
     def _physics(self, t):
         copter = self.copter
         _, _, z, vz, pitch, rate = self.plant.ros_state()
         roll, roll_rate = self._roll
-        land = None
         if copter.mode == LAND and copter.armed:
             if not self._on_ground():
                 self._landed_since = None
@@ -457,11 +485,13 @@ class Vehicle:
                 copter.armed = False
                 self._landed_since = None
                 self._text('Land complete: disarmed')
-            climb = -self.config.land_speed - vz
-            land = copter.airframe.hover_throttle * (1.0 + 2.0 * climb / frames.GRAVITY)
+        hover = copter.airframe.hover_throttle
+
+        def climb_throttle(climb):     # the climb-rate controller (LAND, guided)
+            return hover * (1.0 + 2.0 * (climb - vz) / frames.GRAVITY)
         rc = self._rc_inputs(t)
         thrust, pitch_acc, roll_acc = copter.update(self.h, rc, self.ahrs_attitude(),
-                                                    (roll_rate, -rate), land)
+                                                    (roll_rate, -rate), climb_throttle)
         if not (math.isfinite(thrust) and math.isfinite(pitch_acc) and math.isfinite(roll_acc)):
             thrust, pitch_acc, roll_acc = 0.0, 0.0, 0.0
         u1 = thrust * math.cos(roll)

@@ -50,32 +50,43 @@ class ParamSpec:
         return type(self.default).__name__
 
 
+def _shown(value):
+    """Return ``repr(value)`` cut short; a huge integer only by its size (its repr can raise)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return f'an integer of {value.bit_length()} bits'
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + '...'
+
+
 def check_value(spec, value):
     """Return ``value`` if ``spec`` accepts it, else raise ParamError with the reason."""
     kind = spec.kind
     if kind == 'bool':
         if not isinstance(value, bool):
-            raise ParamError(f'{spec.name}: expected true or false, got {value!r}')
+            raise ParamError(f'{spec.name}: expected true or false, got {_shown(value)}')
         return value
     if kind == 'str':
         if not isinstance(value, str):
-            raise ParamError(f'{spec.name}: expected a string, got {value!r}')
+            raise ParamError(f'{spec.name}: expected a string, got {_shown(value)}')
         if spec.choices and value not in spec.choices:
-            raise ParamError(f'{spec.name}: {value!r} is not one of {", ".join(spec.choices)}')
+            raise ParamError(f'{spec.name}: {_shown(value)} is not one of '
+                             f'{", ".join(spec.choices)}')
         return value
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParamError(f'{spec.name}: expected a number, got {value!r}')
+        raise ParamError(f'{spec.name}: expected a number, got {_shown(value)}')
     if kind == 'float' and isinstance(value, int):
-        raise ParamError(f'{spec.name}: {value!r} is an integer but the parameter is a float '
-                         f'(rclpy refuses it): write {float(value)!r}')
+        write = repr(float(value)) if abs(value) <= 10**30 else 'it with a decimal point'
+        raise ParamError(f'{spec.name}: {_shown(value)} is an integer but the parameter is a '
+                         f'float (rclpy refuses it): write {write}')
     if kind == 'int' and not isinstance(value, int):
-        raise ParamError(f'{spec.name}: expected an integer, got {value!r}')
-    if not math.isfinite(value):
-        raise ParamError(f'{spec.name}: {value!r} is not finite')
+        raise ParamError(f'{spec.name}: expected an integer, got {_shown(value)}')
+    # An int is always finite; math.isfinite would raise OverflowError on a huge one.
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParamError(f'{spec.name}: {_shown(value)} is not finite')
     if spec.low is not None and value < spec.low:
-        raise ParamError(f'{spec.name}: {value!r} is below the minimum {spec.low!r}')
+        raise ParamError(f'{spec.name}: {_shown(value)} is below the minimum {spec.low!r}')
     if spec.high is not None and value > spec.high:
-        raise ParamError(f'{spec.name}: {value!r} is above the maximum {spec.high!r}')
+        raise ParamError(f'{spec.name}: {_shown(value)} is above the maximum {spec.high!r}')
     return value
 
 

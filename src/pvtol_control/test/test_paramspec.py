@@ -77,3 +77,20 @@ def test_params_file_errors_name_the_file(tmp_path):
     bad.write_text('[unclosed')
     with pytest.raises(ParamError, match='not valid YAML'):
         load_params_file(bad, 'pvtol_controller')
+
+
+@pytest.mark.parametrize('value', [10**400, -(10**400)], ids=['+10**400', '-10**400'])
+def test_a_huge_integer_is_refused_with_a_reason_not_an_overflow(value):
+    spec = ParamSpec('seed', 0, 'a seed', 0, 2**31 - 1)
+    with pytest.raises(ParamError, match='(above the maximum|below the minimum)'):
+        check_value(spec, value)
+    with pytest.raises(ParamError, match='is an integer but the parameter is a float'):
+        check_value(SPEC, value)
+
+
+def test_a_value_too_long_to_print_is_refused_with_a_short_reason():
+    with pytest.raises(ParamError, match='an integer of 16610 bits') as error:
+        check_value(SPEC, 10**5000)        # repr() of it raises ValueError in Python 3.11
+    assert len(str(error.value)) < 200
+    with pytest.raises(ParamError, match=r'expected a number, got .{77}\.\.\.$'):
+        check_value(SPEC, '9' * 10000)

@@ -162,7 +162,13 @@ def load_params_file(path, node_name, specs=None):
             document = yaml.safe_load(stream)
     except OSError as error:
         raise ParamError(f'cannot read params file {path}: {error.strerror}') from None
-    except yaml.YAMLError as error:
+    except UnicodeDecodeError as error:
+        raise ParamError(f'params file {path} is not UTF-8 text ({error.reason} at byte '
+                         f'{error.start})') from None
+    except RecursionError:
+        raise ParamError(f'params file {path} is nested too deeply') from None
+    except (yaml.YAMLError, ValueError) as error:
+        # ValueError: PyYAML's int() of a literal longer than Python's 4300 digits
         raise ParamError(f'params file {path} is not valid YAML: {error}') from None
     values = node_section(document, node_name)
     if specs is None:

@@ -94,3 +94,15 @@ def test_a_value_too_long_to_print_is_refused_with_a_short_reason():
     assert len(str(error.value)) < 200
     with pytest.raises(ParamError, match=r'expected a number, got .{77}\.\.\.$'):
         check_value(SPEC, '9' * 10000)
+
+
+@pytest.mark.parametrize('content, reason', [
+    (b'pvtol_controller:\n  ros__parameters:\n    a1: \xff\xfe\n', 'not UTF-8 text'),
+    (b'[' * 5000, 'nested too deeply'),
+    (b'pvtol_controller:\n  ros__parameters:\n    a1: ' + b'9' * 5000 + b'\n', 'not valid YAML'),
+], ids=['not-utf8', 'deep', 'long-int'])
+def test_a_hostile_params_file_is_refused_with_a_reason(tmp_path, content, reason):
+    path = tmp_path / 'hostile.yaml'
+    path.write_bytes(content)
+    with pytest.raises(ParamError, match=reason):
+        load_params_file(path, 'pvtol_controller', CONTROLLER_PARAMS)

@@ -29,13 +29,15 @@ constraints) and keeps the numbers /diagnostics reports.  Time is always an argu
 """
 
 import math
+import numbers
 
 from pvtol_control.controller import Controller, ControllerConfig
 from pvtol_control.gains import check_gains
 from pvtol_control.params import CONTROLLER_PARAMS
-from pvtol_control.paramspec import ParamError, validate
+from pvtol_control.paramspec import check_value, ParamError, validate
 
 SATURATION_NAMES = ('sigma_a', 'sigma_b', 'sigma_c', 'sigma_d')
+_SETPOINT_SPECS = {s.name: s for s in CONTROLLER_PARAMS if s.name.startswith('setpoint_')}
 
 
 def gain_verdict(values):
@@ -96,9 +98,23 @@ class ControllerSupervisor:
         return True, '' if ok else f'accepted, but the gain set {text}'
 
     def set_setpoint(self, x, z):
-        """Take a new hover target; returns (ok, reason) and refuses non-finite ones."""
+        """
+        Take a new hover target; returns (ok, reason).
+
+        Refused, with the reason: non-numbers, non-finite values and values outside the
+        range of ``setpoint_x`` / ``setpoint_z``, which would otherwise sit in the
+        parameter values and make every later ``propose`` fail their validation.
+        """
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in (x, z)):
+            return False, f'setpoint ({x!r}, {z!r}) is not a pair of numbers: ignored'
         if not (math.isfinite(x) and math.isfinite(z)):
             return False, f'setpoint ({x!r}, {z!r}) is not finite: ignored'
+        x, z = float(x), float(z)
+        try:
+            for name, value in (('setpoint_x', x), ('setpoint_z', z)):
+                check_value(_SETPOINT_SPECS[name], value)
+        except ParamError as error:
+            return False, f'setpoint refused: {error}'
         self.controller.set_setpoint(x, z)
         self.values['setpoint_x'], self.values['setpoint_z'] = x, z
         return True, ''

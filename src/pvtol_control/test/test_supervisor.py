@@ -138,3 +138,22 @@ def test_stamps_time_the_observer_and_untrustworthy_ones_are_refused():
     assert not sup.on_pose(1.20, 0.0, 0.15, 0.0, stamp=math.nan)
     # good samples resume by themselves
     assert feed(sup, 1.25) is not None and sup.state == 'active'
+
+
+@pytest.mark.parametrize('x, z', [(2.0e4, 1.0), (0.0, -1.0e308), (True, 1.0), (None, 1.0)])
+def test_a_setpoint_outside_its_range_is_refused_and_parameters_stay_changeable(x, z):
+    sup = ControllerSupervisor()
+    ok, reason = sup.set_setpoint(x, z)
+    assert not ok and reason
+    assert sup.controller.setpoint == (0.0, 0.15)
+    assert (sup.values['setpoint_x'], sup.values['setpoint_z']) == (0.0, 0.15)
+    ok, _ = sup.propose({'a1': 0.5})
+    assert ok and sup.config.a1 == 0.5
+
+
+def test_an_integer_setpoint_is_taken_as_a_float():
+    sup = ControllerSupervisor()
+    assert sup.set_setpoint(1, 2) == (True, '')
+    assert sup.values['setpoint_x'] == 1.0 and isinstance(sup.values['setpoint_x'], float)
+    ok, _ = sup.propose({'a1': 0.5})
+    assert ok

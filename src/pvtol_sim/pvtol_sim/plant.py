@@ -33,6 +33,10 @@ from pvtol_sim.params import SIM_PARAMS
 #: Field defaults come from the parameter table, their one place.
 _DEFAULT = defaults(SIM_PARAMS)
 
+#: Commands beyond this (|u1| thrust/weight, |u2| [rad/s^2]) are no vehicle's: refused,
+#: since held for a few seconds they overflow the state to inf and the samples to NaN.
+COMMAND_LIMIT = 1.0e3
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -96,9 +100,11 @@ class Plant:
         self._command_time = None
 
     def command(self, t, u1, u2):
-        """Take a command at time t; non-finite commands are refused."""
+        """Take a command at time t; non-finite or huge commands raise ValueError."""
         if not (math.isfinite(u1) and math.isfinite(u2)):
             raise ValueError(f'non-finite command refused: u1={u1!r} u2={u2!r}')
+        if not (abs(u1) <= COMMAND_LIMIT and abs(u2) <= COMMAND_LIMIT):
+            raise ValueError(f'command beyond +-{COMMAND_LIMIT:g} refused: u1={u1!r} u2={u2!r}')
         self._command = (u1, u2)
         self._command_time = t
 

@@ -93,7 +93,7 @@ class SimStepper:
         return self.step_index * self.h
 
     def command(self, u1, u2):
-        """Take a command now (sim time); non-finite commands raise ValueError."""
+        """Take a command now (sim time); non-finite or huge commands raise ValueError."""
         if not (math.isfinite(u1) and math.isfinite(u2)):
             raise ValueError(f'non-finite command refused: u1={u1!r} u2={u2!r}')
         self.plant.command(self.t, u1, u2)

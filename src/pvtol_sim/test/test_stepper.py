@@ -61,3 +61,16 @@ def test_reconfigure_at_run_time():
     assert not ok and 'start-up only' in reason and sim.plant.config.epsilon == 0.2
     ok, reason = sim.reconfigure({'epsilon': math.nan})
     assert not ok and 'not finite' in reason
+
+
+@pytest.mark.parametrize('u1, u2', [(1e308, 0.0), (1.0, -1e300), (1.0e4, 0.0)])
+def test_a_huge_finite_command_is_refused_and_the_samples_stay_finite(u1, u2):
+    sim = SimStepper(SimConfig(command_timeout=10.0))
+    sim.command(1.0, 0.0)
+    with pytest.raises(ValueError, match='beyond'):
+        sim.command(u1, u2)
+    for _ in range(500):
+        out = sim.tick()
+        assert all(math.isfinite(v) for sample in out.poses + out.imus for v in sample)
+    assert all(math.isfinite(v) for v in sim.plant.state)
+    sim.command(1.0e3, -1.0e3)              # at the limit: taken

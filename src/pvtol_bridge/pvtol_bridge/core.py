@@ -601,7 +601,8 @@ class Bridge:
         on_ground = (self.state == 'holding'
                      or self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         att, pos = self.attitude, self.position
-        if cfg.attitude_target and self.state in ('holding', 'arming'):
+        if cfg.attitude_target and cfg.profile == 'ardupilot' \
+                and self.state in ('holding', 'arming'):
             self._send_override(release_frame(self._driven_channels()))   # sticks back
         self.enabled = True
         self.failsafe = None

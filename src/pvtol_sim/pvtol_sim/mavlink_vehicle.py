@@ -53,7 +53,15 @@ models (facts.md; the firmware's source):
   the requested intervals (none by default,
   like SRn_ rates of 0), in NED/FRD, with small noise like SITL's EKF outputs; the
   flight plane lies along the heading ``yaw``;
-- optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser.
+- optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser;
+- SET_ATTITUDE_TARGET by ArduCopter's rules (``ardupilot``: GUIDED_NOGPS, GUID_OPTIONS,
+  GUID_TIMEOUT), and the radio failsafe in GUIDED_NOGPS unless FS_OPTIONS bit 2;
+- ``autopilot: px4``, PX4's OFFBOARD rules as facts.md gives them: heartbeats of
+  autopilot PX4 with its custom modes (STABILIZED, ACRO, OFFBOARD, AUTO.LAND), OFFBOARD
+  entered only while setpoints arrive (one within COM_OF_LOSS_T), left for AUTO.LAND
+  when they stop for COM_OF_LOSS_T, the thrust normalized without angle boost, arming
+  by command without stick checks, no RC at all.  The attitude loop is ArduCopter's
+  model, not PX4's controller: nothing of this flavour has met real PX4.
 
 Its defaults make a bridge that trusts MOT_THST_HOVER and feeds u2 to the pitch stick
 fail the way it failed on SITL: it climbs far above the setpoint and its pitch stick
@@ -92,6 +100,11 @@ NODE_NAME = 'pvtol_mavlink_vehicle'
 STABILIZE, ACRO, LAND = ardupilot.STABILIZE, ardupilot.ACRO, ardupilot.LAND
 GUIDED_NOGPS = ardupilot.GUIDED_NOGPS
 MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND', GUIDED_NOGPS: 'GUIDED_NOGPS'}
+#: PX4 flavour: heartbeat custom_mode (main << 16 | sub << 24) of each internal mode,
+#: OFFBOARD flown as the internal GUIDED_NOGPS (attitude targets, thrust as thrust).
+PX4_MODES = {STABILIZE: 7 << 16, ACRO: 5 << 16, LAND: (4 << 16) | (6 << 24),
+             GUIDED_NOGPS: 6 << 16}
+PX4_NAMES = {STABILIZE: 'STABILIZED', ACRO: 'ACRO', LAND: 'AUTO.LAND', GUIDED_NOGPS: 'OFFBOARD'}
 FORCE_MAGIC = 21196
 _AF = ardupilot.Airframe()
 _CP = ardupilot.CopterParams()
@@ -104,6 +117,12 @@ VEHICLE_PARAMS = (
     ParamSpec('component_id', 1, 'our MAVLink component id', 1, 255, read_only=True),
     ParamSpec('gcs_system_id', 255, 'overrides are accepted only from this system '
               '(SYSID_MYGCS / MAV_GCS_SYSID)', 1, 255),
+    ParamSpec('autopilot', 'ardupilot', 'the firmware whose rules the vehicle follows: '
+              'ardupilot (ArduCopter 4.7) or px4 (its OFFBOARD rules only, from facts.md)',
+              read_only=True, choices=('ardupilot', 'px4')),
+    ParamSpec('com_of_loss_t', 1.0, 'px4: COM_OF_LOSS_T, OFFBOARD needs a setpoint this '
+              'recent to be entered, and lands when the stream stops this long [s]',
+              0.1, 60.0),
     ParamSpec('mode', 'stabilize', 'flight mode at boot (where the mode switch is)',
               choices=('stabilize', 'acro')),
     ParamSpec('rc_override_time', 3.0, 'RC_OVERRIDE_TIME [s]: 0 disables overrides, '
@@ -182,6 +201,8 @@ class VehicleConfig:
     component_id: int = _DEFAULT['component_id']
     gcs_system_id: int = _DEFAULT['gcs_system_id']
     mode: str = _DEFAULT['mode']
+    autopilot: str = _DEFAULT['autopilot']
+    com_of_loss_t: float = _DEFAULT['com_of_loss_t']
     rc_override_time: float = _DEFAULT['rc_override_time']
     rc_fs_timeout: float = _DEFAULT['rc_fs_timeout']
     rc_latency: float = _DEFAULT['rc_latency']
@@ -205,7 +226,14 @@ class VehicleConfig:
 
 
 def firmware_from_values(values):
-    """Return the (CopterParams, Airframe) of validated vehicle parameter ``values``."""
+    """
+    Return the (CopterParams, Airframe) of validated vehicle parameter ``values``.
+
+    PX4 flavour: its OFFBOARD attitude setpoints carry the normalized thrust, without
+    angle boost (``guid_options`` 8, ``atc_angle_boost`` off), and its offboard-loss
+    rule replaces GUID_TIMEOUT.
+    """
+    px4 = values['autopilot'] == 'px4'
     centred = ardupilot.RcChannel(values['rc_min'], values['rc_trim'], values['rc_max'],
                                   values['rc_dead_zone'])
     throttle = ardupilot.RcChannel(values['rc_min'], values['rc_min'], values['rc_max'],
@@ -218,8 +246,10 @@ def firmware_from_values(values):
     params = ardupilot.CopterParams(
         roll=centred, pitch=centred, throttle=throttle,
         mot_thst_hover=values['mot_thst_hover'], angle_max_cd=values['angle_max_deg'] * 100.0,
-        acro_trainer=values['acro_trainer'], guid_options=values['guid_options'],
-        guid_timeout=values['guid_timeout'], fs_options=values['fs_options'])
+        acro_trainer=values['acro_trainer'],
+        guid_options=ardupilot.THRUST_AS_THRUST if px4 else values['guid_options'],
+        guid_timeout=5.0 if px4 else values['guid_timeout'], fs_options=values['fs_options'],
+        atc_angle_boost=not px4)
     airframe = ardupilot.Airframe(hover_throttle=values['hover_throttle'],
                                   rate_tau=values['rate_tau'],
                                   thrust_tau=values['thrust_tau'])
@@ -237,6 +267,8 @@ class Vehicle:
         self.copter = ardupilot.ArduCopter(params, airframe)
         self.copter.mode = ACRO if config.mode == 'acro' else STABILIZE
         self.copter.land_speed = config.land_speed
+        self.px4 = config.autopilot == 'px4'
+        self._last_setpoint = None   #: when the last SET_ATTITUDE_TARGET arrived
         self.sim = sim_config
         self.link = link
         self.plant = Plant(sim_config)
@@ -355,6 +387,8 @@ class Vehicle:
                 else:
                     self._intervals.pop(name, None)
                 result = accepted
+        elif c == mavlink.MAV_CMD_DO_SET_MODE and self.px4:
+            result = self._px4_set_mode(msg, now)
         elif c == mavlink.MAV_CMD_DO_SET_MODE:
             mode = int(msg.param2) if math.isfinite(msg.param2) else -1
             result = accepted if self._set_mode(mode, 'GCS') else denied
@@ -375,6 +409,11 @@ class Vehicle:
         values = self.copter.params.param_values((self.ROLL, self.PITCH, self.THROTTLE))
         values['MAV_GCS_SYSID'] = float(self.config.gcs_system_id)
         values['RC_OVERRIDE_TIME'] = self.config.rc_override_time
+        if self.px4:
+            p = self.copter.params
+            values = {'MPC_THR_HOVER': p.mot_thst_hover,
+                      'MPC_MAN_TILT_MAX': p.angle_max_cd / 100.0,
+                      'COM_OF_LOSS_T': self.config.com_of_loss_t}
         if name not in values:
             return
         self.param_requests += 1
@@ -388,8 +427,28 @@ class Vehicle:
             return False
         if mode != self.copter.mode:
             self.copter.set_mode(mode, self.ahrs_attitude())
-            self._text(f'Mode {MODE_NAMES[mode]} ({why})')
+            self._text(f'Mode {(PX4_NAMES if self.px4 else MODE_NAMES)[mode]} ({why})')
         return True
+
+    def _px4_set_mode(self, msg, now):
+        """PX4's DO_SET_MODE: param2 main mode, param3 sub mode; OFFBOARD needs a stream."""
+        if not (math.isfinite(msg.param2) and math.isfinite(msg.param3)):
+            return mavlink.MAV_RESULT_DENIED
+        wanted = (int(msg.param2) << 16) | (int(msg.param3) << 24 if int(msg.param2) == 4
+                                             else 0)
+        mode = {v: k for k, v in PX4_MODES.items()}.get(wanted)
+        if mode is None:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        if mode == GUIDED_NOGPS and not self._stream_alive(now):
+            self._text('Switching to Offboard is currently not available',
+                       mavlink.MAV_SEVERITY_CRITICAL)
+            return mavlink.MAV_RESULT_DENIED
+        self._set_mode(mode, 'GCS')
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _stream_alive(self, now):
+        return (self._last_setpoint is not None
+                and now - self._last_setpoint <= self.config.com_of_loss_t)
 
     def _on_ground(self):
         _, _, z, vz, _, _ = self.plant.ros_state()
@@ -411,7 +470,7 @@ class Vehicle:
         if copter.mode == LAND:
             self._text('Arm: Mode not armable', mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_DENIED
-        if copter.mode in ardupilot.GUIDED_MODES:     # from the GCS: no throttle checks
+        if copter.mode in ardupilot.GUIDED_MODES or self.px4:   # GCS arming, no stick checks
             return self._armed()
         throttle = self.rc(self.THROTTLE, now)
         if throttle is None:
@@ -445,6 +504,7 @@ class Vehicle:
                 self._param(msg)
             elif kind == 'SET_ATTITUDE_TARGET':
                 if msg.target_system in (0, self.config.system_id):
+                    self._last_setpoint = now
                     self.copter.set_attitude_target(
                         msg.type_mask, tuple(msg.q),
                         (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
@@ -454,6 +514,11 @@ class Vehicle:
         """Return (roll, pitch, throttle) PWM in force, handling the radio failsafe."""
         throttle = self.rc(self.THROTTLE, now)
         copter = self.copter
+        if self.px4:             # no RC ever: PX4 has no RC loss to act on; offboard loss
+            if copter.mode == GUIDED_NOGPS and copter.armed and not self._stream_alive(now):
+                self.failsafe = 'offboard'
+                self._set_mode(LAND, 'Offboard loss')
+            return (None, None, None)
         if throttle is None and copter.armed and copter.mode != LAND:
             if self._rc_lost_since is None:
                 self._rc_lost_since = now
@@ -560,8 +625,10 @@ class Vehicle:
             if self.armed:
                 base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
             self.link.send(mavlink.MAVLink_heartbeat_message(
-                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                self.mode, mavlink.MAV_STATE_ACTIVE if self.armed
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4 if self.px4
+                else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
+                PX4_MODES[self.mode] if self.px4 else self.mode,
+                mavlink.MAV_STATE_ACTIVE if self.armed
                 else mavlink.MAV_STATE_STANDBY, 3))
         x, vx, z, vz, pitch, rate = self.plant.ros_state()
         yc, vyc = self._cross
@@ -671,7 +738,8 @@ def main(args=None):
         print(f'error: {error}', file=sys.stderr)
         return 2
     print(f'mavlink_vehicle: system {vehicle.config.system_id} on {values["url"]}, '
-          f'GCS {vehicle.config.gcs_system_id}, {MODE_NAMES[vehicle.mode]}', file=sys.stderr)
+          f'GCS {vehicle.config.gcs_system_id}, '
+          f'{(PX4_NAMES if vehicle.px4 else MODE_NAMES)[vehicle.mode]}', file=sys.stderr)
     began = time.monotonic()
     rebooted = opts.reboot_after <= 0.0
     try:

@@ -434,8 +434,8 @@ class Vehicle:
         """PX4's DO_SET_MODE: param2 main mode, param3 sub mode; OFFBOARD needs a stream."""
         if not (math.isfinite(msg.param2) and math.isfinite(msg.param3)):
             return mavlink.MAV_RESULT_DENIED
-        wanted = (int(msg.param2) << 16) | (int(msg.param3) << 24 if int(msg.param2) == 4
-                                             else 0)
+        main, sub = int(msg.param2), int(msg.param3)
+        wanted = (main << 16) | (sub << 24 if main == 4 else 0)
         mode = {v: k for k, v in PX4_MODES.items()}.get(wanted)
         if mode is None:
             return mavlink.MAV_RESULT_UNSUPPORTED

@@ -106,6 +106,7 @@ class MavlinkLink:
         self.url = url
         self.mav = self.conn.mav
         self.mav.robust_parsing = True
+        self._expected_length = self.mav.expected_length   #: the empty parser's
         self.signing = signing_key is not None
         if self.signing:
             if len(signing_key) != 32:
@@ -164,11 +165,31 @@ class MavlinkLink:
             self.send_errors += 1
 
     def _parse(self, data):
+        """
+        Return the messages of one datagram; a datagram is whole or nothing.
+
+        pymavlink's parser keeps the bytes of a frame cut short and completes it with
+        the next datagram's, so one truncated datagram (or a single 0xFD byte) used
+        to cost the valid datagrams after it.  A frame that cannot complete within
+        its datagram is dropped one byte at a time (the parser resynchronizes on the
+        next start marker), and the parser starts every datagram empty.
+        """
+        mav = self.mav
+        messages = []
         try:
-            messages = self.mav.parse_buffer(data) or []
+            messages = mav.parse_buffer(data) or []
+            cut = False
+            while mav.buf_len() > 0:
+                cut = True
+                mav.buf_index += 1
+                mav.expected_length = self._expected_length
+                messages += mav.parse_buffer(b'') or []
+            self.bad_frames += cut
         except Exception:  # noqa: B902  (pymavlink raises many kinds on garbage)
             self.bad_frames += 1
-            return []
+        finally:
+            mav.buf, mav.buf_index = bytearray(), 0
+            mav.expected_length = self._expected_length
         good = []
         for m in messages:
             if m.get_type() == 'BAD_DATA':

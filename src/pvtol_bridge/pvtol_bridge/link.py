@@ -22,6 +22,7 @@ Every datagram is parsed defensively: random or truncated bytes become nothing, 
 an exception.
 """
 
+import functools
 import hashlib
 import os
 import select
@@ -91,6 +92,34 @@ def check_url(url):
     raise LinkError(f'{url}: not udpin:/udpout:/tcp:HOST:PORT or a serial device path')
 
 
+def check_signature(mav, msgbuf, src_system, src_component):
+    """
+    Check an incoming frame's MAVLink 2 signature; a replacement for pymavlink's.
+
+    pymavlink records a frame's timestamp for its stream (link id, system, component)
+    before it checks the signature, so one frame with a wrong key and a far-future
+    timestamp made every genuine frame of that stream look replayed, for as long as
+    the forged timestamp stays ahead.  Here, as in MAVLink's C library, the signature
+    comes first and only a signed frame moves the stream's timestamp: older or equal
+    timestamps are replays; a new stream more than a minute behind our clock too.
+    """
+    signing = mav.signing
+    digest = hashlib.sha256(signing.secret_key + bytes(msgbuf[:-6])).digest()
+    if digest[:6] != bytes(msgbuf[-6:]):
+        return False
+    low, high = mav.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+    timestamp = low + (high << 32)
+    stream = (msgbuf[-13], src_system, src_component)
+    last = signing.stream_timestamps.get(stream)
+    if last is not None and timestamp <= last:
+        return False
+    if last is None and timestamp + 6000 * 1000 < signing.timestamp:
+        return False
+    signing.stream_timestamps[stream] = timestamp
+    signing.timestamp = max(signing.timestamp, timestamp)
+    return True
+
+
 class MavlinkLink:
     """A pymavlink connection with sender addresses, pinning and signing."""
 
@@ -113,6 +142,7 @@ class MavlinkLink:
                 raise LinkError('the signing key must be 32 bytes')
             self.conn.setup_signing(signing_key, sign_outgoing=True,
                                     allow_unsigned_callback=None)
+            self.mav.check_signature = functools.partial(check_signature, self.mav)
         self._udp = isinstance(self.conn, mavutil.mavudp)
         self.bad_frames = 0
         self.send_errors = 0

@@ -58,3 +58,41 @@ def test_a_frame_after_a_lying_length_in_the_same_datagram_is_found(link):
     assert kinds(link._parse(bytes(lying) + heartbeat(5))) == [('HEARTBEAT', 5)]
     two = kinds(link._parse(heartbeat(6) + heartbeat(7)))
     assert two == [('HEARTBEAT', 6), ('HEARTBEAT', 7)]
+
+
+KEY = bytes(range(32))
+
+
+def signer(key, link_id=3, timestamp=None, system=1):
+    mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=1)
+    mav.signing.secret_key = key
+    mav.signing.sign_outgoing = True
+    mav.signing.link_id = link_id
+    mav.signing.timestamp = timestamp
+    return mav
+
+
+@pytest.fixture
+def signed():
+    link = MavlinkLink('udpin:127.0.0.1:0', signing_key=KEY)
+    yield link
+    link.close()
+
+
+def test_signed_frames_pass_and_unsigned_wrong_key_and_replayed_ones_do_not(signed):
+    vehicle = signer(KEY, timestamp=signed.mav.signing.timestamp)
+    first = heartbeat(1, vehicle)
+    assert kinds(signed._parse(first)) == [('HEARTBEAT', 1)]
+    assert signed._parse(first) == []                                    # replayed
+    assert signed._parse(heartbeat(2)) == []                             # unsigned
+    assert signed._parse(heartbeat(3, signer(bytes(32), timestamp=vehicle.signing.timestamp
+                                             + 10))) == []               # wrong key
+    assert kinds(signed._parse(heartbeat(4, vehicle))) == [('HEARTBEAT', 4)]
+
+
+def test_a_wrong_key_frame_from_the_future_does_not_lock_the_vehicle_out(signed):
+    vehicle = signer(KEY, timestamp=signed.mav.signing.timestamp)
+    assert kinds(signed._parse(heartbeat(1, vehicle))) == [('HEARTBEAT', 1)]
+    forged = signer(b'\x01' * 32, link_id=3, timestamp=2**47)          # the same stream
+    assert signed._parse(heartbeat(9, forged)) == []
+    assert kinds(signed._parse(heartbeat(2, vehicle))) == [('HEARTBEAT', 2)]

@@ -31,6 +31,9 @@ means a fresh EEPROM, so the defaults are the file's.  Each flight is the README
 
 and the figures of the real-autopilot acceptance are printed and asserted.  About
 2.5 minutes a mode (SITL streams its position 40 s after boot; the flight is 95 s).
+The attitude-target interface flies the same, armed in STABILIZE and switched to
+GUIDED_NOGPS by the bridge, with copter.parm plus one line, GUID_OPTIONS 8; without
+that line enable is refused, saying why.
 """
 
 import csv
@@ -85,15 +88,15 @@ pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 
 STEP = (65.0, 1.0, 1.5)
 
 
-def _fly(mode, tmp_path):
+def _fly(mode, tmp_path, params=None, parm=None):
     out = tmp_path / f'{mode}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
               '--mavlink-url', 'tcp:127.0.0.1:5760', '--arm',
-              '--mavlink-params', str(find_config('mavlink_ardupilot_sitl.yaml')),
+              '--mavlink-params', str(params or find_config('mavlink_ardupilot_sitl.yaml')),
               '--flight-mode', mode, '--setpoint', '0', '1.5',
               '--setpoint-step', *(str(v) for v in STEP), '--duration', '95',
               '--csv', str(out), '--no-plot']
-    done = _beside_sitl(runner, tmp_path)
+    done = _beside_sitl(runner, tmp_path, parm=parm)
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     with open(out, newline='') as stream:
         reader = csv.DictReader(stream)
@@ -104,16 +107,18 @@ def _fly(mode, tmp_path):
     return summary, rows
 
 
-def _beside_sitl(command, folder, timeout=420):
+def _beside_sitl(command, folder, timeout=420, parm=None, expect_ok=True):
     """Run ``command`` in a private network namespace with SITL started beside it."""
-    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(_parm()), '-I0']
+    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(parm or _parm()),
+            '-I0']
     script = ('ip link set lo up && cd "$1" && shift && '
               '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
               f'{" ".join(_quote(a) for a in command)}; status=$?; '
               'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
     done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(folder), *sitl],
                           capture_output=True, text=True, timeout=timeout)
-    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:])
+    if expect_ok:
+        assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:])
     return done
 
 
@@ -159,3 +164,43 @@ def test_arducopter_sitl_through_ros2_launch(tmp_path):
     _report('STABILIZE through ros2 launch', figures)
     assert result['rows'] > 95 * 20 * 0.9            # ~mavlink_out at 20 Hz
     assert not failures(figures), failures(figures)
+
+
+def _attitude_target_setup(tmp_path, guid_options, mapping='auto'):
+    """Return (bridge params file with command_interface attitude_target, SITL defaults)."""
+    import yaml
+    with open(find_config('mavlink_ardupilot_sitl.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    for key, section in doc.items():
+        if key.endswith('pvtol_bridge'):
+            section['ros__parameters'].update(command_interface='attitude_target',
+                                              pitch_mapping=mapping)
+    params = tmp_path / 'attitude_target.yaml'
+    params.write_text(yaml.safe_dump(doc))
+    parm = tmp_path / 'copter.parm'          # copter.parm as it is, GUID_OPTIONS appended
+    extra = '' if guid_options is None else f'\nGUID_OPTIONS {guid_options}\n'
+    parm.write_text(_parm().read_text() + extra)
+    return params, parm
+
+
+@pytest.mark.parametrize('mapping', ['angle', 'rate'])
+def test_arducopter_sitl_flies_attitude_targets_in_guided_nogps(mapping, tmp_path):
+    """SET_ATTITUDE_TARGET in GUIDED_NOGPS with GUID_OPTIONS 8: the same acceptance."""
+    params, parm = _attitude_target_setup(tmp_path, 8, mapping)
+    summary, rows = _fly('stabilize', tmp_path, params, parm)
+    figures = flight_figures(rows, (0.0, 1.5), (STEP,))
+    _report(f'attitude targets ({mapping}) in GUIDED_NOGPS', figures)
+    assert not failures(figures), failures(figures)
+    assert all(v != v for v in rows['pitch_pwm'][100:])      # no override after the enable
+
+
+def test_arducopter_sitl_refuses_attitude_targets_without_guid_options_bit_3(tmp_path):
+    params, parm = _attitude_target_setup(tmp_path, None)    # GUID_OPTIONS stays 0
+    runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
+              '--mavlink-url', 'tcp:127.0.0.1:5760', '--arm', '--mavlink-params', str(params),
+              '--flight-mode', 'stabilize', '--setpoint', '0', '1.5', '--duration', '5',
+              '--csv', str(tmp_path / 'refused.csv'), '--no-plot']
+    done = _beside_sitl(runner, tmp_path, parm=parm, expect_ok=False)
+    print(done.stderr.strip().splitlines()[-1])
+    assert done.returncode != 0
+    assert 'GUID_OPTIONS is 0: bit 3' in done.stderr

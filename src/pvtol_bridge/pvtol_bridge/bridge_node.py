@@ -16,7 +16,9 @@
 The bridge node ``pvtol_bridge``: plumbing between ROS topics and ``core.Bridge``.
 
 Subscribes ``cmd_accel``; publishes ``pose``, ``imu``, ``~/mavlink_out`` (what it sends:
-the 18 override values, or MANUAL_CONTROL x, y, z, r) and ``/diagnostics``; services
+the 18 override values, MANUAL_CONTROL x, y, z, r, or the custom mode it asks for),
+``~/attitude_target_out`` (with ``command_interface: attitude_target``: type_mask, the
+quaternion w x y z, body roll, pitch, yaw rates, thrust) and ``/diagnostics``; services
 ``~/enable`` and ``~/arm`` (std_srvs/SetBool).  A reader thread sleeps on the link and
 publishes each ATTITUDE / LOCAL_POSITION_NED sample as it arrives, its header stamped
 with the moment the autopilot took it (``time_boot_ms`` mapped to ROS time by the
@@ -41,7 +43,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Header, Int32MultiArray
+from std_msgs.msg import Float64MultiArray, Header, Int32MultiArray
 from std_srvs.srv import SetBool
 
 
@@ -64,6 +66,7 @@ class BridgeNode(Node):
         self.pose_pub = publisher(self, PoseStamped, 'pose', 10)
         self.imu_pub = publisher(self, Imu, 'imu', 10)
         self.out_pub = publisher(self, Int32MultiArray, '~/mavlink_out', 10)
+        self.target_pub = publisher(self, Float64MultiArray, '~/attitude_target_out', 10)
         self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AccelStamped, 'cmd_accel', self._on_cmd,
                                  qos_profile_sensor_data)
@@ -147,7 +150,9 @@ class BridgeNode(Node):
             self._failsafe_logged = failsafe
             if failsafe and not failsafe.startswith('disabled'):
                 self.get_logger().error(f'failsafe: {failsafe}')
-        if sent.kind != 'none':
+        if sent.kind == 'target':
+            self.target_pub.publish(Float64MultiArray(data=[float(v) for v in sent.values]))
+        elif sent.kind != 'none':
             self.out_pub.publish(Int32MultiArray(data=list(sent.values)))
         if status is not None:
             self.diag_pub.publish(self._diagnostics(status))

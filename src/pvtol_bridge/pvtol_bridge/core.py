@@ -1042,7 +1042,7 @@ class Bridge:
             self.target[0], self.target[1],
             value.type_mask, value.q, value.body_roll_rate, value.body_pitch_rate,
             value.body_yaw_rate, value.thrust))
-        return Sent('target', tuple(value), reason)
+        return Sent('target', (value.type_mask, *value.q, *value[2:]), reason)
 
     def _send_sticks(self, sticks, reason):
         m = self.mapping

@@ -91,6 +91,7 @@ class ControllerSupervisor:
             state = self.controller.observer.state
             self.controller = Controller(config, setpoint)
             self.controller.observer.state = state
+            self.last_output = None    # no held command from the old limits: recompute
         else:
             self.controller.set_setpoint(*setpoint)
         self.values, self.config = merged, config

@@ -157,3 +157,16 @@ def test_an_integer_setpoint_is_taken_as_a_float():
     assert sup.values['setpoint_x'] == 1.0 and isinstance(sup.values['setpoint_x'], float)
     ok, _ = sup.propose({'a1': 0.5})
     assert ok
+
+
+@pytest.mark.parametrize('change, bound', [({'u1_max': 1.5}, ('u1', 1.5)),
+                                           ({'a': 0.1}, ('u2', 0.1))])
+def test_a_held_command_never_exceeds_limits_changed_since(change, bound):
+    sup = ControllerSupervisor()
+    out = feed(sup, 0.0, x=-50.0, z=-1000.0, pitch=0.3, rate=1.0)  # far off: saturated
+    assert out.u1 == 2.0 and abs(out.u2) == 0.25
+    ok, _ = sup.propose(change)
+    assert ok
+    out = sup.tick(0.02)                       # no new pose yet: the command is held
+    name, limit = bound
+    assert out is not None and abs(getattr(out, name)) <= limit

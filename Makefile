@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 # with ROS's python instead: python3 -m pytest (see the README).
 RUN := env -u PYTHONPATH $(PY)
 
-.PHONY: demo test bench bench-ros lint clean
+.PHONY: demo test bench bench-ros stress lint clean
 
 $(STAMP): requirements-dev.txt src/pvtol_control/setup.py src/pvtol_sim/setup.py src/pvtol_bridge/setup.py
 	env -u PYTHONPATH $(PYTHON) -m venv $(VENV)
@@ -28,6 +28,11 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(RUN) bench/run.py
+
+# Hostile input and faults (no ROS; a few minutes): figures, then one JSON line; exits 1
+# when a bound is broken.
+stress: $(STAMP)
+	$(RUN) bench/stress.py
 
 # Under a sourced ROS 2 with the workspace built (ROS's python, not the venv); without
 # them it says why and exits 0.

@@ -10,6 +10,7 @@
   ros__parameters:
     url: udpin:127.0.0.1:14550
     profile: ardupilot
+    command_interface: rc_override   # or attitude_target: GUIDED_NOGPS, needs GUID_OPTIONS 8
     source_system: 255          # = MAV_GCS_SYSID (SYSID_MYGCS before 4.7)
     target_system: 0            # 0: lock on the first vehicle heartbeat
     rate_hz: 20.0
@@ -35,4 +36,6 @@
     rc_override_time: 3.0
     rc_fs_timeout: 1.0
     mot_thst_hover: 0.39        # copter.parm's; the quad really hovers at 0.361
+    guid_options: 8             # set up for attitude_target too (firmware default 0)
+    fs_options: 4               # no receiver here: let GUIDED_NOGPS go on (default 0)
     yaw: 0.0

@@ -12,136 +12,29 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""
-Topic level, backend:=mavlink: controller -> bridge node -> UDP -> vehicle simulator.
+"""Topic level, backend:=mavlink with RC override: the flight of ``ros_mavlink_flight``."""
 
-Real time (the vehicle simulator keeps wall time).  Nothing flies before ~/arm and
-~/enable; then the bridge reads the simulated autopilot's parameters, takes off with its
-hover search and the vehicle climbs from the ground to the setpoint (1 m: the paper's
-0.15 m is within the ground zone a real quad creeps through); disabling runs the
-failsafe (LAND by default) and the vehicle reports LAND.
-"""
-
-import os
 from pathlib import Path
 import sys
-import tempfile
 import unittest
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_env import private_mavlink_file, spin_until, UNAVAILABLE  # noqa: E402
+from ros_env import UNAVAILABLE  # noqa: E402
 
 if UNAVAILABLE:
     def test_topic_level_mavlink_backend():
         pytest.skip(UNAVAILABLE)
 else:
-    from ament_index_python.packages import get_package_share_directory
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import AccelStamped, PoseStamped
-    from launch import LaunchDescription
-    from launch.actions import IncludeLaunchDescription
-    from launch.launch_description_sources import PythonLaunchDescriptionSource
-    import launch_testing.actions
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_srvs.srv import SetBool
-    import yaml
-
-    NS = 'pvtol'
-    SHARE = get_package_share_directory('pvtol_control')
-
-    def test_files():
-        """Paper's gains, a 1 m target, the vehicle level on the ground; a private UDP port."""
-        folder = tempfile.mkdtemp(prefix='pvtol_mavlink_test_')
-        with open(os.path.join(SHARE, 'config', 'paper.yaml')) as stream:
-            doc = yaml.safe_load(stream)
-        doc['/**/pvtol_sim']['ros__parameters']['pitch0'] = 0.0
-        doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 1.0
-        scenario = os.path.join(folder, 'level.yaml')
-        with open(scenario, 'w') as stream:
-            yaml.safe_dump(doc, stream)
-        # Here the launch, this probe and three nodes share 2 cores: commands reach the
-        # bridge up to 0.13 s apart (its command_gap_max), near the 0.15 s default meant
-        # for a computer that does nothing else.  The watchdog itself is test_core's.
-        return scenario, private_mavlink_file(folder, SHARE, command_timeout=0.3)
+    from ros_mavlink_flight import FlightChecks, launch_description
 
     @pytest.mark.launch_test
     def generate_test_description():
-        scenario, mavlink = test_files()
-        return LaunchDescription([
-            IncludeLaunchDescription(
-                PythonLaunchDescriptionSource(os.path.join(SHARE, 'launch', 'pvtol.launch.py')),
-                launch_arguments={'namespace': NS, 'backend': 'mavlink',
-                                  'params_file': scenario,
-                                  'mavlink_params_file': mavlink}.items()),
-            launch_testing.actions.ReadyToTest(),
-        ])
+        return launch_description()
 
-    class TestMavlinkBackend(unittest.TestCase):
-        """Tests run in name order while the launched processes live."""
+    class TestMavlinkBackend(FlightChecks, unittest.TestCase):
+        """RC_CHANNELS_OVERRIDE in STABILIZE."""
 
-        @classmethod
-        def setUpClass(cls):
-            rclpy.init()
-            cls.node = rclpy.create_node('pvtol_mavlink_probe')
-            reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-            cls.poses, cls.cmds, cls.bridge = [], [], []
-            cls.node.create_subscription(PoseStamped, f'/{NS}/pose', cls.poses.append, reliable)
-            cls.node.create_subscription(AccelStamped, f'/{NS}/cmd_accel', cls.cmds.append,
-                                         reliable)
-
-            def on_diag(msg):
-                for s in msg.status:
-                    if s.name.endswith('pvtol_bridge: MAVLink'):
-                        cls.bridge.append({kv.key: kv.value for kv in s.values})
-            cls.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, reliable)
-
-        @classmethod
-        def tearDownClass(cls):
-            cls.node.destroy_node()
-            rclpy.try_shutdown()
-
-        def call(self, service, value):
-            client = self.node.create_client(SetBool, f'/{NS}/pvtol_bridge/{service}')
-            self.assertTrue(client.wait_for_service(timeout_sec=20.0), service)
-            future = client.call_async(SetBool.Request(data=value))
-            rclpy.spin_until_future_complete(self.node, future, timeout_sec=10.0)
-            return future.result()
-
-        def test_1_nothing_flies_before_arm_and_enable(self):
-            ok = spin_until(self.node, lambda: self.bridge and self.bridge[-1]['link'] == 'up'
-                            and len(self.poses) > 20, 40.0)
-            self.assertTrue(ok, f'no link or telemetry: {self.bridge[-1:]}')
-            self.assertEqual(self.bridge[-1]['armed'], 'False')
-            self.assertEqual(self.bridge[-1]['enabled'], 'False')
-            refused = self.call('enable', True)
-            self.assertFalse(refused.success)
-            self.assertIn('not armed', refused.message)
-            self.assertLess(abs(self.poses[-1].pose.position.z), 0.01)   # still on the ground
-
-        def test_2_arm_enable_and_climb_to_the_setpoint(self):
-            self.assertTrue(self.call('arm', True).success)
-            armed = spin_until(self.node, lambda: self.bridge[-1]['armed'] == 'True', 15.0)
-            self.assertTrue(armed, f'not armed: {self.bridge[-1]}')
-            res = self.call('enable', True)
-            self.assertTrue(res.success, res.message)
-            spin_until(self.node, lambda: abs(self.poses[-1].pose.position.z - 1.0) < 0.03
-                       and abs(self.poses[-1].pose.position.x) < 0.05, 70.0)
-            spin_until(self.node, lambda: False, 3.0)
-            p, status = self.poses[-1].pose.position, self.bridge[-1]
-            self.assertLess(abs(p.z - 1.0), 0.05, f'z = {p.z}; bridge: {status}')
-            self.assertLess(abs(p.x), 0.1, f'x = {p.x}')
-            self.assertLess(max(abs(s.pose.position.z) for s in self.poses), 1.5)
-            self.assertEqual(status['override'], 'driving')
-            self.assertEqual(status['autopilot_params'], 'in force')
-            self.assertEqual(status['hover_phase'], 'air')
-            self.assertLess(abs(float(status['hover_estimate']) - 0.361), 0.002)
-
-        def test_3_disable_runs_the_failsafe_and_the_vehicle_lands(self):
-            res = self.call('enable', False)
-            self.assertTrue(res.success)
-            landed = spin_until(self.node, lambda: self.bridge[-1]['mode'] == 'LAND', 5.0)
-            self.assertTrue(landed, f'no LAND: {self.bridge[-1]}')
-            self.assertIn('disabled', self.bridge[-1]['failsafe'])
+        def test_4_the_sticks_went_as_overrides(self):
+            self.assertEqual(self.targets, [])

@@ -64,7 +64,11 @@ Safety rules (DESIGN.md, SAFETY CONTRACT):
   failsafe ``land`` asks for LAND holding level at the hover estimate, then stops the
   stream; ``release`` stops the stream and asks for the mode of before enable.
 - Non-finite commands are dropped before the mapping; PWM is clamped by ``rc_mapping``.
-- Telemetry and heartbeats from a system other than the locked vehicle are ignored.
+- Telemetry and heartbeats from a system other than the locked vehicle are ignored; so
+  are frames with the vehicle's id from a new address while the address the stream is
+  pinned to still sends heartbeats (within ``link_timeout``): only a vehicle that went
+  silent there can move the stream (counted as ``address_conflicts``).  With signing
+  on, unsigned or wrongly signed frames never get here (``link``).
 """
 
 from dataclasses import dataclass, replace
@@ -338,6 +342,8 @@ class Bridge:
         self.target = (config.target_system, config.target_component) \
             if config.target_system else None
         self.target_address = None
+        self._address_heartbeat = None  #: the last vehicle heartbeat from target_address
+        self.address_conflicts = 0      #: frames of the vehicle's id from another address
         self.last_heartbeat_rx = None
         self.last_heartbeat_tx = None
         self.armed = False
@@ -474,6 +480,11 @@ class Bridge:
         self.command = (now, frames.u1_from_thrust_accel(accel_z), pitch_accel)
         return True
 
+    def _address_alive(self, now):
+        """Whether the pinned address sent a heartbeat within ``link_timeout``."""
+        return (self._address_heartbeat is not None
+                and now - self._address_heartbeat <= self.config.link_timeout)
+
     def link_up(self, now):
         """Whether a heartbeat of the locked vehicle arrived within ``link_timeout``."""
         return (self.target is not None and self.last_heartbeat_rx is not None
@@ -518,10 +529,17 @@ class Bridge:
             self.foreign_messages += 1
             return None
         if address is not None and address != self.target_address:
+            if self.target_address is not None and self._address_alive(now):
+                # The vehicle's id from a second address while the first still speaks:
+                # a spoof, or a second route.  Neither may steer the stream or the state.
+                self.address_conflicts += 1
+                return None
             self.target_address = address
             pin = getattr(self.link, 'pin', None)
             if pin is not None:
                 pin(address)
+        if address is not None and kind == 'HEARTBEAT':
+            self._address_heartbeat = now
         self._rx[kind] = now
         if kind == 'HEARTBEAT':
             if msg.type == mavlink.MAV_TYPE_GCS:
@@ -1172,6 +1190,7 @@ class Bridge:
                                                  for n, a, b in self.param_changes),
             'rejected_commands': self.rejected_commands,
             'foreign_messages': self.foreign_messages,
+            'address_conflicts': self.address_conflicts,
             'bad_frames': getattr(self.link, 'bad_frames', 0),
             'statustext': self.statustext,
             'last_sent': self.last_sent.kind,

@@ -153,6 +153,27 @@ def test_locks_on_the_first_vehicle_heartbeat_and_ignores_other_systems():
     assert bridge.poll(0.1) == []
 
 
+def test_a_second_address_with_the_vehicles_id_moves_nothing_while_the_first_speaks():
+    bridge, link = make(link_timeout=1.0)
+    vehicle, spoofer = ('127.0.0.1', 1234), ('127.0.0.1', 9999)
+    link.inbox = [(heartbeat(system=1), vehicle)]
+    bridge.poll(0.0)
+    link.inbox = [(heartbeat(armed=True, mode=9, system=1), spoofer),
+                  (attitude(0.5, system=1), spoofer)]
+    assert bridge.poll(0.5) == []                       # no sample, no state, no re-pin
+    assert link.pinned == vehicle and bridge.armed is False and bridge.custom_mode == 0
+    assert bridge.address_conflicts == 2 and bridge.status(0.5)['address_conflicts'] == 2
+    link.inbox = [(heartbeat(system=1), vehicle)]       # the vehicle keeps speaking
+    bridge.poll(1.2)
+    link.inbox = [(heartbeat(system=1), spoofer)]
+    bridge.poll(2.1)
+    assert link.pinned == vehicle and bridge.address_conflicts == 3
+    # silent for longer than link_timeout at its address (a new route): the stream moves
+    link.inbox = [(heartbeat(armed=True, system=1), spoofer)]
+    bridge.poll(2.3)
+    assert link.pinned == spoofer and bridge.armed is True
+
+
 def test_telemetry_in_the_ros_plane_frame():
     bridge, link = make(drag_compensation=False)
     link.inbox = [(heartbeat(), None), (attitude(pitch=0.1, rate=0.2, yaw=0.5), None),

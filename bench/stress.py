@@ -91,11 +91,11 @@ from pvtol_sim.plant import SimConfig  # noqa: E402
 from pvtol_sim.stepper import SimStepper  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
-#: Today ``Bridge.handle`` re-pins its outgoing stream to any new address that sends a
-#: frame with the vehicle's system id, even while the known address is alive: the
-#: spoofing check fails.  Set this to False once core.py is fixed, so that the check
-#: counts as a broken bound again.
-SPOOF_REPIN_KNOWN_BUG = True
+#: ``Bridge.handle`` used to re-pin its outgoing stream to any new address that sent a
+#: frame with the vehicle's system id, even while the known address was alive (fixed in
+#: core.py by 0c49557).  True marks the spoofing check as expected to fail: its failure
+#: is printed, not a broken bound (and a pass is, so the flag gets flipped back).
+SPOOF_REPIN_KNOWN_BUG = False
 #: More bugs of files this harness does not fix, found by the fuzzing.  While a flag is
 #: True what it causes is counted as an expected failure (printed, not a broken bound);
 #: set it to False once the bug is fixed.
@@ -137,7 +137,8 @@ SPECIAL32 = (NAN, INF, -INF, 3.4028234e38, -3.4028234e38, 1.4e-45, -1.4e-45, 1.1
 
 def short(reason):
     """Return a refusal reason without its numbers and values, so reasons can be counted."""
-    text = str(reason).split(' (')[0]
+    lines = str(reason).splitlines()
+    text = (lines[0] if lines else '').split(' (')[0]
     text = re.sub(r"'[^']*'|\"[^\"]*\"|\[[^\]]*\]|\{[^}]*\}", '…', text)
     text = re.sub(r'got .*', 'got …', text)
     text = re.sub(r'(?<![\w.])[-+]?(\d+\.?\d*(e[-+]?\d+)?|nan|inf)(?!\w)', '#', text)

@@ -115,7 +115,7 @@ def test_a_spoofer_with_the_vehicle_id_does_not_get_the_stream(figures):
 def test_the_quick_run_breaks_no_bound(figures):
     broken, expected = stress.check_bounds(figures)
     assert broken == []
-    assert bool(expected) == stress.SPOOF_REPIN_KNOWN_BUG
+    assert any(s.startswith('spoof') for s in expected) == stress.SPOOF_REPIN_KNOWN_BUG
 
 
 @pytest.mark.parametrize('target, key, value', [

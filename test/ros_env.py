@@ -55,12 +55,13 @@ if UNAVAILABLE is None:
     os.environ['ROS_DOMAIN_ID'] = os.environ.get('PVTOL_TEST_DOMAIN_ID', '77')
 
 
-def private_mavlink_file(folder, share, **bridge):
+def private_mavlink_file(folder, share, vehicle=None, **bridge):
     """
     Write the mavlink params file of ``share`` with a free loopback UDP port; return it.
 
     Never the default 14550, which a real ground station on this machine may be using
-    (the ROS domain does not isolate it).  ``bridge`` overrides the bridge's parameters.
+    (the ROS domain does not isolate it).  ``bridge`` overrides the bridge's parameters,
+    ``vehicle`` (a dict) the vehicle simulator's.
     """
     import socket
 
@@ -73,6 +74,7 @@ def private_mavlink_file(folder, share, **bridge):
     doc['/**/pvtol_bridge']['ros__parameters']['url'] = f'udpin:127.0.0.1:{port}'
     doc['/**/pvtol_bridge']['ros__parameters'].update(bridge)
     doc['/**/pvtol_mavlink_vehicle']['ros__parameters']['url'] = f'udpout:127.0.0.1:{port}'
+    doc['/**/pvtol_mavlink_vehicle']['ros__parameters'].update(vehicle or {})
     path = os.path.join(folder, 'mavlink.yaml')
     with open(path, 'w') as stream:
         yaml.safe_dump(doc, stream)
@@ -93,3 +95,40 @@ def spin_until(node, condition, timeout):
 def stamp_s(msg):
     """Return a message header's stamp in seconds."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def start_controller(params_file, namespace='pvtol'):
+    """Start the controller node as a process of its own (to kill -9); return the Popen."""
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+    exe = os.path.join(get_package_prefix('pvtol_control'), 'lib', 'pvtol_control',
+                       'controller')
+    return subprocess.Popen(
+        [exe, '--ros-args', '-r', f'__ns:=/{namespace}', '-r', '__node:=pvtol_controller',
+         '--params-file', params_file],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def kill9(process):
+    """SIGKILL ``process`` (no shutdown hook runs); return the monotonic time of the kill."""
+    import signal
+    killed = time.monotonic()
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=5.0)
+    return killed
+
+
+def events_since(path, since, kinds=None):
+    """Return the vehicle simulator's --event-log entries at or after ``since``, in order."""
+    import json
+    out = []
+    try:
+        with open(path) as stream:
+            for line in stream:
+                entry = json.loads(line)
+                if entry['t'] >= since and (kinds is None or entry['event'] in kinds):
+                    out.append(entry)
+    except FileNotFoundError:
+        pass
+    return out

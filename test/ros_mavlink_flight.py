@@ -46,7 +46,7 @@ NS = 'pvtol'
 SHARE = get_package_share_directory('pvtol_control')
 
 
-def test_files(**bridge):
+def test_files(vehicle=None, **bridge):
     """Paper's gains, a 1 m target, the vehicle level on the ground; a private UDP port."""
     folder = tempfile.mkdtemp(prefix='pvtol_mavlink_test_')
     with open(os.path.join(SHARE, 'config', 'paper.yaml')) as stream:
@@ -60,26 +60,32 @@ def test_files(**bridge):
     # bridge up to 0.13 s apart (its command_gap_max), near the 0.15 s default meant
     # for a computer that does nothing else.  The watchdog itself is test_core's.
     bridge.setdefault('command_timeout', 0.3)
-    return scenario, private_mavlink_file(folder, SHARE, **bridge)
+    return scenario, private_mavlink_file(folder, SHARE, vehicle, **bridge)
 
 
-def launch_description(**bridge):
-    """Return the launch of the suite with ``backend:=mavlink`` and these bridge values."""
-    scenario, mavlink = test_files(**bridge)
+def launch_description(vehicle=None, launch_arguments=None, files=None, **bridge):
+    """
+    Return the launch of the suite with ``backend:=mavlink`` and these bridge values.
+
+    ``vehicle``: vehicle simulator parameters; ``launch_arguments``: more of them (e.g.
+    controller:=false); ``files``: a dict that gets the 'scenario' and 'mavlink' paths.
+    """
+    scenario, mavlink = test_files(vehicle, **bridge)
+    if files is not None:
+        files.update(scenario=scenario, mavlink=mavlink)
+    arguments = {'namespace': NS, 'backend': 'mavlink', 'params_file': scenario,
+                 'mavlink_params_file': mavlink}
+    arguments.update(launch_arguments or {})
     return LaunchDescription([
         IncludeLaunchDescription(
             PythonLaunchDescriptionSource(os.path.join(SHARE, 'launch', 'pvtol.launch.py')),
-            launch_arguments={'namespace': NS, 'backend': 'mavlink', 'params_file': scenario,
-                              'mavlink_params_file': mavlink}.items()),
+            launch_arguments=arguments.items()),
         launch_testing.actions.ReadyToTest(),
     ])
 
 
-class FlightChecks:
-    """The checks, run in name order while the launched processes live (a mixin)."""
-
-    INTERFACE = 'rc_override'
-    DRIVE_MODE = 'STABILIZE'
+class Probe:
+    """A probe node on the suite's topics and the bridge's services (a test mixin)."""
 
     @classmethod
     def setUpClass(cls):
@@ -111,6 +117,13 @@ class FlightChecks:
         future = client.call_async(SetBool.Request(data=value))
         rclpy.spin_until_future_complete(self.node, future, timeout_sec=10.0)
         return future.result()
+
+
+class FlightChecks(Probe):
+    """The checks, run in name order while the launched processes live (a mixin)."""
+
+    INTERFACE = 'rc_override'
+    DRIVE_MODE = 'STABILIZE'
 
     def test_1_nothing_flies_before_arm_and_enable(self):
         ok = spin_until(self.node, lambda: self.bridge and self.bridge[-1]['link'] == 'up'

@@ -17,12 +17,15 @@ Launch the PVTOL suite: the controller and a backend (the sim, or the MAVLink br
 
     ros2 launch pvtol_control pvtol.launch.py [backend:=sim|mavlink] [namespace:=pvtol]
         [params_file:=...] [use_sim_time:=false] [realtime_factor:=1.0]
-        [mavlink_params_file:=...] [vehicle_url:=] [vehicle_args:=...]
+        [mavlink_params_file:=...] [vehicle_url:=] [vehicle_args:=...] [controller:=true]
 
 With use_sim_time:=true the sim publishes /clock (at realtime_factor times real time)
 and the controller follows it.  backend:=mavlink starts the bridge and, unless
 vehicle_url names a real vehicle, the MAVLink vehicle simulator; nothing flies until
-the operator calls the bridge's ~/arm and ~/enable services.
+the operator calls the bridge's ~/arm and ~/enable services.  controller:=false leaves the
+controller out (run your own, or start it by hand:
+ros2 run pvtol_control controller --ros-args -r __ns:=/pvtol -r __node:=pvtol_controller
+--params-file ...).
 """
 
 import os
@@ -47,9 +50,12 @@ def _nodes(context):
         raise RuntimeError(f'params_file:={params_file} does not exist')
     use_sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() == 'true'
     rtf = float(LaunchConfiguration('realtime_factor').perform(context))
-    nodes = [Node(package='pvtol_control', executable='controller', name='pvtol_controller',
-                  namespace=namespace, output='screen', emulate_tty=True,
-                  parameters=[params_file, {'use_sim_time': use_sim_time}])]
+    nodes = []
+    if LaunchConfiguration('controller').perform(context).lower() != 'false':
+        nodes.append(Node(package='pvtol_control', executable='controller',
+                          name='pvtol_controller', namespace=namespace, output='screen',
+                          emulate_tty=True,
+                          parameters=[params_file, {'use_sim_time': use_sim_time}]))
     if backend == 'sim':
         nodes.append(Node(package='pvtol_sim', executable='sim', name='pvtol_sim',
                           namespace=namespace, output='screen', emulate_tty=True,
@@ -101,6 +107,9 @@ def generate_launch_description():
                                                          'mavlink_ardupilot.yaml'),
                               description='backend:=mavlink: bridge (and vehicle simulator) '
                                           'parameters; mavlink_px4.yaml for PX4'),
+        DeclareLaunchArgument('controller', default_value='true',
+                              description='false: no controller node (bring your own, or '
+                                          'start and stop it by hand)'),
         DeclareLaunchArgument('vehicle_url', default_value='',
                               description='backend:=mavlink: pymavlink URL of a real vehicle; '
                                           'empty starts the MAVLink vehicle simulator'),

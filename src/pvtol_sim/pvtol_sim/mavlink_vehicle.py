@@ -76,6 +76,7 @@ real time (``pvtol_sim.mavlink_runner``).  Run it alone with
 import argparse
 from collections import deque
 from dataclasses import dataclass
+import json
 import math
 import os
 import random
@@ -127,6 +128,9 @@ VEHICLE_PARAMS = (
               choices=('stabilize', 'acro')),
     ParamSpec('rc_override_time', 3.0, 'RC_OVERRIDE_TIME [s]: 0 disables overrides, '
               '-1 never expires', -1.0, 120.0),
+    ParamSpec('rc_receiver', False, 'a radio receiver with nobody on the sticks (throttle at '
+              'minimum, roll and pitch centred) under the overrides, as SITL has; false: no '
+              'RC input once the overrides are gone (the radio failsafe follows)'),
     ParamSpec('rc_fs_timeout', 1.0, 'RC_FS_TIMEOUT: radio failsafe (LAND) this long after '
               'the RC input is gone [s]', 0.1, 10.0),
     ParamSpec('rc_latency', 0.02, 'from an override arriving to the firmware using it '
@@ -204,6 +208,7 @@ class VehicleConfig:
     autopilot: str = _DEFAULT['autopilot']
     com_of_loss_t: float = _DEFAULT['com_of_loss_t']
     rc_override_time: float = _DEFAULT['rc_override_time']
+    rc_receiver: bool = _DEFAULT['rc_receiver']
     rc_fs_timeout: float = _DEFAULT['rc_fs_timeout']
     rc_latency: float = _DEFAULT['rc_latency']
     loop_rate_hz: float = _DEFAULT['loop_rate_hz']
@@ -295,6 +300,12 @@ class Vehicle:
         self._creeping = True
         self._landed_since = None
         self.u = (0.0, 0.0)
+        self.events = deque(maxlen=10000)   #: (time, kind, detail): what the firmware saw
+        self._override_live = False
+
+    def _event(self, now, kind, detail=''):
+        """Record what reaches the firmware: each frame, mode change and RC loss."""
+        self.events.append((now, kind, detail))
 
     @property
     def armed(self):
@@ -325,11 +336,19 @@ class Vehicle:
         entry = self._overrides.get(channel)
         timeout = self.config.rc_override_time
         if entry is None or timeout == 0.0:
-            return None
+            return self._receiver(channel)
         pwm, t = entry
         if timeout > 0.0 and now - t >= timeout:
-            return None
+            return self._receiver(channel)
         return pwm
+
+    def _receiver(self, channel):
+        """Return the radio's PWM of ``channel`` with nobody on the sticks, or None."""
+        if not self.config.rc_receiver:
+            return None
+        p = self.copter.params
+        return {self.ROLL: p.roll.trim, self.PITCH: p.pitch.trim,
+                self.THROTTLE: p.throttle.low}.get(channel)
 
     def _apply_pending(self, now):
         while self._pending and self._pending[0][0] <= now + 1e-12:
@@ -347,6 +366,9 @@ class Vehicle:
             return
         self.accepted_overrides += 1
         values = tuple(getattr(msg, f'chan{i}_raw') for i in range(1, 19))
+        throttle = values[self.THROTTLE - 1]
+        if throttle != 65535:
+            self._event(now, 'release' if throttle == 0 else 'override')
         self.override_log.append((now, msg.get_srcSystem(), values))
         for i, value in enumerate(values, start=1):
             if i <= 8:
@@ -427,7 +449,9 @@ class Vehicle:
             return False
         if mode != self.copter.mode:
             self.copter.set_mode(mode, self.ahrs_attitude())
-            self._text(f'Mode {(PX4_NAMES if self.px4 else MODE_NAMES)[mode]} ({why})')
+            name = (PX4_NAMES if self.px4 else MODE_NAMES)[mode]
+            self._text(f'Mode {name} ({why})')
+            self._event(self.now, 'mode', f'{name} ({why})')
         return True
 
     def _px4_set_mode(self, msg, now):
@@ -492,6 +516,7 @@ class Vehicle:
 
     def poll(self, now):
         """Handle every message that has arrived."""
+        self.now = now
         for msg, address in self.link.receive():
             kind = msg.get_type()
             if kind == 'RC_CHANNELS_OVERRIDE':
@@ -505,6 +530,7 @@ class Vehicle:
             elif kind == 'SET_ATTITUDE_TARGET':
                 if msg.target_system in (0, self.config.system_id):
                     self._last_setpoint = now
+                    self._event(now, 'target')
                     self.copter.set_attitude_target(
                         msg.type_mask, tuple(msg.q),
                         (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
@@ -514,6 +540,13 @@ class Vehicle:
         """Return (roll, pitch, throttle) PWM in force, handling the radio failsafe."""
         throttle = self.rc(self.THROTTLE, now)
         copter = self.copter
+        entry = self._overrides.get(self.THROTTLE)
+        timeout = self.config.rc_override_time
+        live = (entry is not None and timeout != 0.0
+                and (timeout < 0.0 or now - entry[1] < timeout))
+        if self._override_live and not live and entry is not None:
+            self._event(now, 'override_expired', f'RC_OVERRIDE_TIME {timeout:g} s')
+        self._override_live = live
         if self.px4:             # no RC ever: PX4 has no RC loss to act on; offboard loss
             if copter.mode == GUIDED_NOGPS and copter.armed and not self._stream_alive(now):
                 self.failsafe = 'offboard'
@@ -522,6 +555,7 @@ class Vehicle:
         if throttle is None and copter.armed and copter.mode != LAND:
             if self._rc_lost_since is None:
                 self._rc_lost_since = now
+                self._event(now, 'rc_lost', 'no RC input (overrides gone, no receiver)')
             if now - self._rc_lost_since >= self.config.rc_fs_timeout \
                     and self.failsafe != 'radio':
                 self.failsafe = 'radio'
@@ -710,6 +744,10 @@ def build_parser():
     parser.add_argument('--monotonic-boot', action='store_true',
                         help='time_boot_ms on the monotonic clock of the host (for tests: '
                              'the sample time of every message is then known on this host)')
+    parser.add_argument('--event-log', default='',
+                        help='append what reaches the firmware (overrides, releases, '
+                             'attitude targets, mode changes, RC loss) to this file as JSON '
+                             'lines stamped with the host monotonic clock (for fault tests)')
     parser.add_argument('--reboot-after', type=float, default=0.0,
                         help='after this many seconds, restart time_boot_ms from 0 as a '
                              'rebooting autopilot would (the clock only; for tests)')
@@ -742,6 +780,13 @@ def main(args=None):
           f'{(PX4_NAMES if vehicle.px4 else MODE_NAMES)[vehicle.mode]}', file=sys.stderr)
     began = time.monotonic()
     rebooted = opts.reboot_after <= 0.0
+    log = None
+    try:
+        if opts.event_log:
+            log = open(opts.event_log, 'a', buffering=1)
+    except OSError as error:
+        print(f'error: --event-log {opts.event_log}: {error.strerror}', file=sys.stderr)
+        return 2
     try:
         while opts.duration <= 0.0 or time.monotonic() - began < opts.duration:
             now = time.monotonic() - start
@@ -751,11 +796,16 @@ def main(args=None):
                 print('mavlink_vehicle: simulated reboot of the boot clock', file=sys.stderr)
             vehicle.poll(now)
             vehicle.step(now)
+            while log is not None and vehicle.events:
+                t, kind, detail = vehicle.events.popleft()
+                log.write(json.dumps({'t': t + start, 'event': kind, 'detail': detail}) + '\n')
             time.sleep(max(0.0, 0.0025 - (time.monotonic() - start - now)))
     except KeyboardInterrupt:
         pass
     finally:
         vehicle.link.close()
+        if log is not None:
+            log.close()
     return 0
 
 

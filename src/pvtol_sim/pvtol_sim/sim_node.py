@@ -22,7 +22,8 @@ steady clock, so it never waits for a clock it publishes itself.
 
 Without commands for ``command_timeout`` the simulated motors stop and the vehicle
 falls (onto the ground when ``ground_contact`` is on), as a vehicle whose autopilot
-loses its input would.  ground_truth goes out at the pose rate, the rviz marker with
+loses its input would; /diagnostics says so on the tick the motors stop (and again when
+they start), besides its 1 Hz report.  ground_truth goes out at the pose rate, the rviz marker with
 every fifth of them.
 """
 
@@ -76,6 +77,7 @@ class SimNode(Node):
             else None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.sim.tick_period, self._tick, clock=steady)
+        self._motors_reported = None
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.refused_commands = 0
         self._truths = 0
@@ -111,6 +113,9 @@ class SimNode(Node):
 
     def _tick(self):
         out = self.sim.tick()
+        motors = self.sim.motors_on()
+        if motors != self._motors_reported:       # say so at once, not at the next second
+            self._publish_diagnostics()
         if self.clock_pub is not None:
             self.clock_pub.publish(ClockMsg(clock=self._stamp(out.t)))
         pose, imu = self._pose_msg, self._imu_msg
@@ -154,6 +159,7 @@ class SimNode(Node):
 
     def _publish_diagnostics(self):
         motors = self.sim.motors_on()
+        self._motors_reported = motors
         status = DiagnosticStatus(
             level=DiagnosticStatus.OK if motors else DiagnosticStatus.WARN,
             name=f'{self.get_name()}: plant', hardware_id='pvtol_sim',

@@ -103,13 +103,13 @@ KNOWN_BUGS = {
     # core.Bridge._tick_arm counts ARM_SETTLE from the request, not from the first
     # throttle-min frame, and runs before _output: a first tick 0.2 s or more after
     # request_arm sends ARM before any throttle-min override.
-    'arm_before_throttle_min': True,
+    'arm_before_throttle_min': False,
     # core.Bridge.set_probe_input takes non-finite values: thrust_scale NaN makes every
     # tick raise ValueError (rc_mapping.throttle_for_output); pitch_stick NaN is full stick.
-    'probe_input_nan': True,
+    'probe_input_nan': False,
     # autopilot.acro_hover takes any positive ACRO_THR_MID: 1.0 (or more) from the vehicle
     # makes request_enable in ACRO raise ValueError (RcMapping hover_throttle in (0, 1)).
-    'acro_thr_mid': True,
+    'acro_thr_mid': False,
 }
 
 G = 9.80665

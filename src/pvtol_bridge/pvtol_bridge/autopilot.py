@@ -123,6 +123,18 @@ def apply(profile, specs, values, read):
 
 
 def acro_hover(read):
-    """Return ACRO_THR_MID when it is set (positive), else None."""
+    """
+    Return ACRO_THR_MID when it is set (positive), else None.
+
+    The firmware takes any positive value as ACRO's mid stick; one outside 0.05..0.95 is
+    no hover throttle the bridge can invert (the curve is not defined at 1): ValueError
+    saying so, which refuses enable in ACRO.
+    """
     value = read.get('ACRO_THR_MID')
-    return value if value is not None and math.isfinite(value) and value > 0.0 else None
+    if value is None or not math.isfinite(value) or value <= 0.0:
+        return None
+    if not 0.05 <= value <= 0.95:
+        raise ValueError(f'ACRO_THR_MID is {value:g}: ACRO would use it as its mid-stick '
+                         'throttle, and the bridge inverts only 0.05..0.95 (set it to the '
+                         'hover throttle, or 0 to use MOT_THST_HOVER)')
+    return value

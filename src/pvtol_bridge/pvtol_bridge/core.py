@@ -368,6 +368,7 @@ class Bridge:
         self._params_asked = None
         self._params_applied = False
         self._arm = None               #: (want, started, last sent) of a pending request
+        self._arm_first_frame = None   #: when the first throttle-min frame of it went out
         self._land_since = None
         self._land_sent = None
         self._release_until = None
@@ -472,6 +473,11 @@ class Bridge:
 
         Non-finite values are dropped (and counted); the previous command ages out.
         """
+        try:        # Python floats: a numpy float32 would carry its precision into the state
+            accel_z, pitch_accel, now = float(accel_z), float(pitch_accel), float(now)
+        except (TypeError, ValueError, OverflowError):
+            self.rejected_commands += 1
+            return False
         if not (math.isfinite(accel_z) and math.isfinite(pitch_accel) and math.isfinite(now)):
             self.rejected_commands += 1
             return False
@@ -616,6 +622,10 @@ class Bridge:
             meaning = stick_meaning(cfg.profile, self.custom_mode)
             mapping = meaning if self.adapter.pitch_mapping == 'auto' \
                 else self.adapter.pitch_mapping
+        try:
+            curve = self._curve_for(meaning)
+        except ValueError as error:     # an autopilot value the curve cannot take
+            return False, f'refused: {error}'
         on_ground = (self.state == 'holding'
                      or self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         att, pos = self.attitude, self.position
@@ -636,7 +646,7 @@ class Bridge:
         self.pitch.model = self._axis_model(mapping)
         self.pitch.reset(self.plane_pitch(), self.plane_pitch_rate())
         self.cross.reset(cross_plane(pos.north, pos.east, self._yaw0))
-        self._curve = self._curve_for(meaning)
+        self._curve = curve
         self.hover.start(now, self.hover_seed, on_ground, -pos.down, -pos.v_down)
         self._land_since = self._release_until = None
         self._residual = (0.0, 0.0, 0.0)
@@ -722,6 +732,10 @@ class Bridge:
         if probe_input is not None and (self.state != 'driving'
                                         or self.config.attitude_target):
             return False        # calibrate with rc_override: the loop models are the same
+        if probe_input is not None and not all(
+                isinstance(v, (int, float)) and math.isfinite(v)
+                for v in probe_input if v is not None):
+            return False        # a non-finite stick or scale must never reach an actuator
         self.probe_input = probe_input
         return True
 
@@ -753,6 +767,7 @@ class Bridge:
             if self.armed:
                 return True, 'already armed'
             self._arm = (True, now, None)
+            self._arm_first_frame = None
             self.state = 'arming'
             return True, 'arming: throttle held at minimum, waiting for the heartbeat'
         if self.enabled:
@@ -947,8 +962,11 @@ class Bridge:
                 self._release_channels = self._driven_channels()
                 self._release_until = now + self.config.release_duration
             return
-        settle = ARM_SETTLE if want else 0.0   # let throttle-min overrides arrive first
-        if now - started >= settle and (last is None or now - last >= 0.5):
+        if want:    # let throttle-min overrides arrive first: ARM_SETTLE after the first
+            first = self._arm_first_frame
+            if first is None or now - first < ARM_SETTLE:
+                return
+        if last is None or now - last >= 0.5:
             self._command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if want else 0.0)
             self._arm = (want, started, now)
 
@@ -1132,6 +1150,8 @@ class Bridge:
             if not up:
                 self._failsafe('link lost while armed and holding', now)
                 return self._output(now, up)
+            if state == 'arming' and self._arm_first_frame is None:
+                self._arm_first_frame = now
             return self._send_sticks(rc_mapping.Sticks(0.0, 0.0, 0.0),
                                      state + ': throttle at minimum')
         if state == 'landing':

@@ -74,3 +74,6 @@ def test_px4_parameters():
 def test_acro_thr_mid_only_when_set():
     assert autopilot.acro_hover(SITL) is None
     assert autopilot.acro_hover(dict(SITL, ACRO_THR_MID=0.45)) == 0.45
+    for bad in (1.0, 0.01, 7.0):
+        with pytest.raises(ValueError, match='ACRO_THR_MID'):
+            autopilot.acro_hover(dict(SITL, ACRO_THR_MID=bad))

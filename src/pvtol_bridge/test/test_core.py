@@ -375,6 +375,18 @@ def test_enable_waits_for_the_autopilots_parameters_and_then_uses_them():
     assert ('throttle_min', 1100, 1000) in bridge.param_changes
 
 
+def test_an_acro_thr_mid_the_curve_cannot_take_refuses_enable_and_changes_nothing():
+    bridge, link = make()
+    link.inbox = [(heartbeat(armed=True, mode=1), None),
+                  (param_value('ACRO_THR_MID', 1.0), None)] + telemetry(0.0)
+    bridge.poll(0.0)
+    bridge.set_command(0.0, G, 0.0)
+    ok, why = bridge.request_enable(True, 0.0)
+    assert not ok and 'ACRO_THR_MID is 1' in why
+    assert not bridge.enabled and bridge.state == 'idle'
+    assert bridge.tick(0.05).kind == 'none'
+
+
 def test_missing_autopilot_parameters_refuse_enable_with_their_names():
     bridge, link = make(autopilot_params='read', param_timeout=1.0)
     for i in range(30):
@@ -395,6 +407,10 @@ def test_a_probe_input_replaces_the_pitch_stick_and_ends_with_a_failsafe():
     bridge.tick(1.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
     assert frame.chan2_raw == 1500 + 20 + 38           # 0.1 of 380 us beyond the dead zone
+    for bad in (math.nan, math.inf, 1e300 * 1e10, '0.1'):
+        assert not bridge.set_probe_input(ProbeInput(pitch_stick=bad))
+        assert not bridge.set_probe_input(ProbeInput(thrust_scale=bad))
+    assert bridge.probe_input.pitch_stick == 0.1         # the good one stays
     run(bridge, link, 1.05, 1.3)                        # stale: failsafe
     assert bridge.probe_input is None
     assert not bridge.set_probe_input(ProbeInput(pitch_stick=0.1))
@@ -452,6 +468,23 @@ def test_arming_only_on_request_only_with_throttle_at_minimum():
     assert sum(1 for m in link.sent[:first_arm] if m.get_type() == 'RC_CHANNELS_OVERRIDE') >= 4
 
 
+def test_arm_goes_out_only_after_throttle_min_frames_however_late_the_first_tick():
+    bridge, link = make()
+    link.inbox = [(heartbeat(), None)]
+    bridge.poll(0.0)
+    bridge.request_arm(True, 0.0)
+    bridge.tick(0.3)                                     # later than ARM_SETTLE
+    assert [m.get_type() for m in link.sent if m.get_type() != 'HEARTBEAT'
+            and getattr(m, 'command', 0) != 511][:1] == ['RC_CHANNELS_OVERRIDE']
+    assert all(m.command != 400 for m in link.of('COMMAND_LONG'))
+    for i in range(1, 6):
+        bridge.tick(0.3 + 0.05 * i)
+    arms = [m for m in link.of('COMMAND_LONG') if m.command == 400]
+    first_arm = link.sent.index(arms[0])
+    frames = [m for m in link.sent[:first_arm] if m.get_type() == 'RC_CHANNELS_OVERRIDE']
+    assert len(frames) == 4 and {f.chan3_raw for f in frames} == {1100}   # 0.2 s of them
+
+
 def test_arming_is_refused_while_enabled_and_enable_needs_arming():
     bridge, link = flying()
     ok, why = bridge.request_arm(True, 1.0)
@@ -462,6 +495,14 @@ def test_arming_is_refused_while_enabled_and_enable_needs_arming():
     other.set_command(0.0, G, 0.0)
     ok, why = other.request_enable(True, 0.0)
     assert not ok and 'not armed' in why
+
+
+def test_numpy_commands_become_python_floats():
+    import numpy as np
+    bridge, link = flying()
+    assert bridge.set_command(1.05, np.float32(G), np.float32(0.1))
+    assert all(type(v) is float for v in bridge.command)
+    assert not bridge.set_command(1.05, 'fast', 0.0) and not bridge.set_command(1.05, None, 0)
 
 
 def test_non_finite_commands_are_dropped():

@@ -21,10 +21,10 @@ Fuzzing (at least 10^5 hostile inputs per target, seeded, time an argument):
   set_setpoint, propose) with NaN, +-inf, huge, subnormal and numeric values of other
   types, stale / equal / backwards / far-future stamps and floods;
 - ``bridge``: the bridge core (``pvtol_bridge.core.Bridge``) over a recording link:
-  set_command, handle() of real (packed and parsed) MAVLink messages with hostile fields
-  from the vehicle's system id, from a new address and from foreign ids, tick, the
-  requests; two profiles (ArduPilot with ``land``, PX4 with ``release``) and one that
-  reads the autopilot's parameters;
+  set_command (numpy scalars among the values), handle() of real (packed and parsed)
+  MAVLink messages with hostile fields from the vehicle's system id, from a new address
+  and from foreign ids, tick, the requests; two profiles (ArduPilot with ``land``, PX4
+  with ``release``) and one that reads the autopilot's parameters;
 - ``stepper``: the sim's ``SimStepper`` (command, tick, reconfigure);
 - ``params``: ``validate`` of the three parameter tables, ``load_params_file`` on
   hostile YAML files, and the run-time paths (``ControllerSupervisor.propose``,
@@ -51,13 +51,12 @@ in turn), with latency p50 / p99 / max:
 - arming refused with the throttle up (the bridge refuses while it drives; the arm it
   does send comes with the throttle at minimum);
 - spoofing: a frame with the vehicle's system id from a new address must not re-pin the
-  bridge's stream while the known address is alive (``SPOOF_REPIN_KNOWN_BUG``);
+  bridge's stream while the known address is alive;
 - signing: with a key on both ends, wrong-key, unsigned and replayed frames change
   nothing, and a wrong-key frame with a far-future timestamp does not lock the
   vehicle's genuine frames out.
 
-Exit status 1 when a bound is broken (each is printed); an expected failure (the
-spoofing check while ``SPOOF_REPIN_KNOWN_BUG``) is printed but does not count.
+Exit status 1 when a bound is broken (each is printed).
 """
 
 import argparse
@@ -90,27 +89,6 @@ from pvtol_control.supervisor import ControllerSupervisor  # noqa: E402
 from pvtol_sim.plant import SimConfig  # noqa: E402
 from pvtol_sim.stepper import SimStepper  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
-
-#: ``Bridge.handle`` used to re-pin its outgoing stream to any new address that sent a
-#: frame with the vehicle's system id, even while the known address was alive (fixed in
-#: core.py by 0c49557).  True marks the spoofing check as expected to fail: its failure
-#: is printed, not a broken bound (and a pass is, so the flag gets flipped back).
-SPOOF_REPIN_KNOWN_BUG = False
-#: More bugs of files this harness does not fix, found by the fuzzing.  While a flag is
-#: True what it causes is counted as an expected failure (printed, not a broken bound);
-#: set it to False once the bug is fixed.
-KNOWN_BUGS = {
-    # core.Bridge._tick_arm counts ARM_SETTLE from the request, not from the first
-    # throttle-min frame, and runs before _output: a first tick 0.2 s or more after
-    # request_arm sends ARM before any throttle-min override.
-    'arm_before_throttle_min': False,
-    # core.Bridge.set_probe_input takes non-finite values: thrust_scale NaN makes every
-    # tick raise ValueError (rc_mapping.throttle_for_output); pitch_stick NaN is full stick.
-    'probe_input_nan': False,
-    # autopilot.acro_hover takes any positive ACRO_THR_MID: 1.0 (or more) from the vehicle
-    # makes request_enable in ACRO raise ValueError (RcMapping hover_throttle in (0, 1)).
-    'acro_thr_mid': False,
-}
 
 G = 9.80665
 FULL_INPUTS = 100_000
@@ -159,7 +137,6 @@ class Tally:
         self.escapes = Counter()      #: exceptions escaping, by call and kind
         self.refusals = Counter()     #: refusals, by reason
         self.examples = {}            #: one input per escape or violation kind
-        self.expected = Counter()     #: failures of a known bug (a KNOWN_BUG flag is on)
 
     def refuse(self, reason):
         self.refusals[short(reason)] += 1
@@ -173,10 +150,6 @@ class Tally:
         self.violations[rule] += 1
         self.examples.setdefault(rule, repr(example)[:300])
 
-    def known(self, what, example=None):
-        self.expected[what] += 1
-        self.examples.setdefault(what, repr(example)[:300])
-
     def figures(self):
         return {'inputs': self.inputs, 'honest_inputs': self.honest,
                 'commands_out': self.commands, 'nonfinite_out': self.nonfinite,
@@ -184,16 +157,14 @@ class Tally:
                 'violations': sum(self.violations.values()),
                 'escapes': sum(self.escapes.values()),
                 'refusals': sum(self.refusals.values()),
-                'refusal_reasons': len(self.refusals),
-                'expected_failures': sum(self.expected.values())}
+                'refusal_reasons': len(self.refusals)}
 
     def report(self, out):
         f = self.figures()
         out(f'{self.name:<10} {f["inputs"]:>8} {f["commands_out"]:>9} {f["nonfinite_out"]:>9} '
             f'{f["out_of_limits"]:>9} {f["violations"]:>9} {f["escapes"]:>8} '
             f'{f["refusals"]:>9}')
-        for kind, counter in (('ESCAPE', self.escapes), ('VIOLATION', self.violations),
-                              ('KNOWN BUG (expected until fixed, KNOWN_BUGS)', self.expected)):
+        for kind, counter in (('ESCAPE', self.escapes), ('VIOLATION', self.violations)):
             for key, n in counter.most_common():
                 out(f'    {kind} x{n}: {key}  e.g. {self.examples.get(key, "")}')
         for reason, n in self.refusals.most_common(8):
@@ -230,12 +201,12 @@ class Hostile:
     def __init__(self, seed):
         self.rng = random.Random(seed)
 
-    def value(self, normal, p=0.3, numpy=True):
+    def value(self, normal, p=0.3):
         """
         Return a float-like sample value: ``normal`` mostly, else a special or odd type.
 
-        ``numpy``: numpy scalars among the other types (a Python caller's; a ROS
-        message field is always a Python float).
+        The odd types include numpy scalars (what a Python caller may pass; a ROS message
+        field is always a Python float).
         """
         rng = self.rng
         r = rng.random()
@@ -244,11 +215,8 @@ class Hostile:
         r /= p
         if r < 0.75:
             return rng.choice(SPECIAL)
-        others = (int(normal), True, False, 10**6, -(10**6))
-        if numpy:
-            others += (np.float32(normal), np.float64(normal), np.float32(np.inf),
-                       np.float64(np.nan))
-        return rng.choice(others)
+        return rng.choice((int(normal), True, False, 10**6, -(10**6), np.float32(normal),
+                           np.float64(normal), np.float32(np.inf), np.float64(np.nan)))
 
     def f32(self, normal, p=0.4):
         return normal if self.rng.random() > p else self.rng.choice(SPECIAL32)
@@ -578,12 +546,8 @@ def check_sent(tally, under, now):
             if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and msg.param1 > 0.5:
                 low = 0 if under.profile == 'px4' else m.min_throttle_pwm
                 if under.profile != 'px4' and under.last_throttle != low:
-                    rule = 'ARM sent with the throttle not at minimum'
-                    if KNOWN_BUGS['arm_before_throttle_min']:
-                        tally.known(f'{rule} (no throttle-min frame before it)',
-                                    under.last_throttle)
-                    else:
-                        tally.violate(rule, under.last_throttle)
+                    tally.violate('ARM sent with the throttle not at minimum',
+                                  under.last_throttle)
     under.link.sent.clear()
 
 
@@ -622,8 +586,8 @@ def fuzz_bridge(n, seed):
                 tally.honest += 1
             elif r < 0.30:
                 what = 'set_command'
-                ok = b.set_command(now, h.value(G + rng.gauss(0, 1), 0.6, numpy=False),
-                                   h.value(rng.gauss(0, 0.2), 0.6, numpy=False))
+                ok = b.set_command(now, h.value(G + rng.gauss(0, 1), 0.6),
+                                   h.value(rng.gauss(0, 0.2), 0.6))
                 if not ok:
                     tally.refuse('set_command: non-finite command dropped')
                 tally.inputs += 1
@@ -666,17 +630,7 @@ def fuzz_bridge(n, seed):
                 tally.inputs += 1
         except Exception as error:  # noqa: B902  (an escape is what is counted)
             where = f'{under.profile}/{under.values["autopilot_params"]}: {what}'
-            probe = b.probe_input
-            if KNOWN_BUGS['probe_input_nan'] and probe is not None and not finite(
-                    *(v for v in probe if v is not None)):
-                tally.known(f'{where}: {type(error).__name__} after a non-finite ProbeInput',
-                            probe)
-            elif KNOWN_BUGS['acro_thr_mid'] and what == 'request' \
-                    and 'hover_throttle' in str(error) and b.custom_mode == 1:
-                tally.known(f'{where}: {type(error).__name__} from ACRO_THR_MID '
-                            f'{b.params_read.get("ACRO_THR_MID")!r}', b.params_read)
-            else:
-                tally.escape(where, error, (b.state, b.last_sent.reason, probe))
+            tally.escape(where, error, (b.state, b.last_sent.reason, b.probe_input))
             under.fresh()
             continue
         if b.failsafe != before and b.failsafe:
@@ -1550,8 +1504,8 @@ def print_trials(f, out):
 
 
 def check_bounds(f):
-    """Return (broken bounds, expected failures) as lists of sentences."""
-    broken, expected = [], []
+    """Return the broken bounds as a list of sentences."""
+    broken = []
     for name in ('supervisor', 'bridge', 'stepper', 'params', 'link'):
         t = f[name]
         for key in ('nonfinite_out', 'out_of_limits', 'violations', 'escapes'):
@@ -1560,10 +1514,6 @@ def check_bounds(f):
         if t['inputs'] < f['required_inputs']:
             broken.append(f'{name}: only {t["inputs"]} hostile inputs '
                           f'(< {f["required_inputs"]})')
-        if t.get('expected_failures'):
-            on = ', '.join(k for k, v in KNOWN_BUGS.items() if v)
-            expected.append(f'{name}: {t["expected_failures"]} failures of known bugs '
-                            f'(KNOWN_BUGS: {on})')
     if f['link']['probes_back'] != f['link']['probes_sent']:
         broken.append('link: valid datagrams lost after hostile ones')
     for name, bound in (('command_loss', COMMAND_LOSS_BOUND),
@@ -1586,11 +1536,9 @@ def check_bounds(f):
                       f'{t["failed"]} failed')
     t = f['spoof']
     if t['trials_with_theft'] or t['repinned_checks'] or t['failed']:
-        sentence = (f'spoof: {t["trials_with_theft"]} of {t["trials"]} trials re-pinned the '
-                    f'stream to the spoofer ({t["frames_stolen"]} frames stolen)')
-        (expected if SPOOF_REPIN_KNOWN_BUG else broken).append(sentence)
-    elif SPOOF_REPIN_KNOWN_BUG:
-        broken.append('spoof: passes now: set SPOOF_REPIN_KNOWN_BUG = False')
+        broken.append(f'spoof: {t["trials_with_theft"]} of {t["trials"]} trials re-pinned the '
+                      f'stream to the spoofer ({t["frames_stolen"]} frames stolen, '
+                      f'{t["failed"]} failed)')
     for name, s in f['signing'].items():
         if not isinstance(s, dict):
             broken.append(f'signing: {name}')
@@ -1604,7 +1552,7 @@ def check_bounds(f):
         if 'failsafe_ms' in s and not s['failsafe_ms'] <= HEARTBEAT_LOSS_BOUND * 1e3:
             broken.append(f'signing: replayed heartbeats delayed the link-loss failsafe '
                           f'({s["failsafe_ms"]:.0f} ms)')
-    return broken, expected
+    return broken
 
 
 def main(argv=None, runner=run):
@@ -1616,13 +1564,10 @@ def main(argv=None, runner=run):
     parser.add_argument('--seed', type=int, default=0, help='seed of the hostile inputs')
     args = parser.parse_args(argv)
     figures = runner(quick=args.quick, seed=args.seed)
-    broken, expected = check_bounds(figures)
-    for sentence in expected:
-        print(f'EXPECTED FAILURE (until core.py is fixed): {sentence}')
+    broken = check_bounds(figures)
     for sentence in broken:
         print(f'BOUND BROKEN: {sentence}')
     figures['broken'] = broken
-    figures['expected_failures'] = expected
     print(json.dumps(figures, sort_keys=True, default=str))
     return 1 if broken else 0
 

@@ -103,8 +103,6 @@ def test_replayed_heartbeats_do_not_hide_a_lost_vehicle(figures):
     assert s['failsafe_ms'] <= (stress.LINK_TIMEOUT + 0.1) * 1e3
 
 
-@pytest.mark.xfail(stress.SPOOF_REPIN_KNOWN_BUG, strict=True,
-                   reason='core.Bridge.handle re-pins to any new address (SPOOF_REPIN_KNOWN_BUG)')
 def test_a_spoofer_with_the_vehicle_id_does_not_get_the_stream(figures):
     t = figures['spoof']
     assert t['trials'] == stress.QUICK_TRIALS and t['failed'] == 0
@@ -113,9 +111,7 @@ def test_a_spoofer_with_the_vehicle_id_does_not_get_the_stream(figures):
 
 
 def test_the_quick_run_breaks_no_bound(figures):
-    broken, expected = stress.check_bounds(figures)
-    assert broken == []
-    assert any(s.startswith('spoof') for s in expected) == stress.SPOOF_REPIN_KNOWN_BUG
+    assert stress.check_bounds(figures) == []
 
 
 @pytest.mark.parametrize('target, key, value', [
@@ -127,6 +123,7 @@ def test_the_quick_run_breaks_no_bound(figures):
     ('heartbeat_loss', 'max_ms', 601.0),
     ('link_back', 'silent_resume', 1),
     ('arming', 'arm_sent_throttle_up', 1),
+    ('spoof', 'trials_with_theft', 1),
 ])
 def test_a_broken_bound_makes_the_exit_status_non_zero(figures, capsys, target, key, value):
     intact = copy.deepcopy(figures)
@@ -143,7 +140,7 @@ def test_a_broken_bound_makes_the_exit_status_non_zero(figures, capsys, target, 
 def test_a_signing_attack_that_got_through_breaks_a_bound(figures):
     broken = copy.deepcopy(figures)
     broken['signing']['replayed']['accepted'] = 3
-    assert any('replayed' in s for s in stress.check_bounds(broken)[0])
+    assert any('replayed' in s for s in stress.check_bounds(broken))
 
 
 def test_the_counting_sees_an_escape_and_a_pwm_off_limits(monkeypatch):

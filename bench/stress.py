@@ -119,6 +119,7 @@ def short(reason):
     text = (lines[0] if lines else '').split(' (')[0]
     text = re.sub(r"'[^']*'|\"[^\"]*\"|\[[^\]]*\]|\{[^}]*\}", '…', text)
     text = re.sub(r'got .*', 'got …', text)
+    text = re.sub(r'np\.\w+\(([^()]*)\)', r'\1', text)      # np.float32(1.5) is a number too
     text = re.sub(r'(?<![\w.])[-+]?(\d+\.?\d*(e[-+]?\d+)?|nan|inf)(?!\w)', '#', text)
     return text.strip()[:90]
 

@@ -164,3 +164,5 @@ def test_reasons_are_counted_without_their_numbers():
     assert stress.short('pose stamped 0.300 s in the future refused (beyond 0.05)') == \
         'pose stamped # s in the future refused'
     assert stress.short("a1: expected a number, got 'x'") == 'a1: expected a number, got …'
+    assert stress.short('non-finite command refused: u1=np.float32(inf) u2=-1.5') == \
+        'non-finite command refused: u1=# u2=#'

@@ -208,8 +208,22 @@ def test_foreign_system_ids_are_ignored_both_ways():
         close(bridge, vehicle)
 
 
+def _message_id(data):
+    """Return the MAVLink message id of a datagram (v2 or v1), or -1."""
+    if len(data) >= 10 and data[0] == 0xFD:
+        return int.from_bytes(data[7:10], 'little')
+    if len(data) >= 6 and data[0] == 0xFE:
+        return data[5]
+    return -1
+
+
 class LossyRelay(threading.Thread):
-    """A UDP relay on loopback that drops ``loss`` of the datagrams and delays the rest."""
+    """
+    A UDP relay on loopback that drops ``loss`` of the datagrams and delays the rest.
+
+    Each message kind draws its drops from a generator of its own (seeded), so which
+    heartbeats are lost does not depend on how much other traffic went before them.
+    """
 
     def __init__(self, target_port, loss=0.2, jitter=0.03, seed=1):
         super().__init__(daemon=True)
@@ -219,6 +233,8 @@ class LossyRelay(threading.Thread):
         self.port = self.sock.getsockname()[1]
         self.target = ('127.0.0.1', target_port)
         self.loss, self.jitter = loss, jitter
+        self.seed = seed
+        self.rngs = {}
         self.rng = random.Random(seed)
         self.other = None
         self.running = True
@@ -233,7 +249,9 @@ class LossyRelay(threading.Thread):
                     self.other = addr
                 dest = self.other if addr == self.target else self.target
                 if dest is not None:
-                    if self.rng.random() < self.loss:
+                    kind = _message_id(data)
+                    rng = self.rngs.setdefault(kind, random.Random(self.seed * 100003 + kind))
+                    if rng.random() < self.loss:
                         self.dropped += 1
                     else:
                         self.passed += 1
@@ -258,11 +276,13 @@ def test_lossy_relay_with_jitter_still_flies():
     relay = LossyRelay(bridge_port)
     relay.start()
     try:
-        # a calibrated seed and a short search, so it is in the air within the 8 s
+        # a calibrated seed and a short search, so it is in the air within the 8 s; at 20 %
+        # loss two heartbeats in a row (1 Hz) go missing in one run out of four, so the
+        # link watchdog is given four of them (make stress measures it on its own)
         rows, bridge, vehicle = simulate_mavlink(
             from_the_ground(), 8.0,
             bridge_values={'url': f'udpin:127.0.0.1:{bridge_port}', 'hover_seed': 0.361,
-                           'hover_search_start': 0.95},
+                           'hover_search_start': 0.95, 'link_timeout': 4.5},
             vehicle_values={'url': f'udpout:127.0.0.1:{relay.port}'}, realtime=True)
     finally:
         relay.stop()

@@ -653,7 +653,7 @@ def fuzz_stepper(n, seed):
     tally = Tally('stepper')
     h = Hostile(seed)
     rng = h.rng
-    from pvtol_sim.params import SIM_PARAMS as specs
+    specs = SIM_PARAMS
     stepper = SimStepper(SimConfig())
     last = [-INF, -INF]
     while tally.inputs < n:
@@ -798,13 +798,12 @@ def fuzz_params(n, seed):
                     if not cfg.u1_min < cfg.u1_max:
                         tally.violate('propose: u1_min >= u1_max accepted', cfg)
                 elif what == 'sim reconfigure':
-                    from pvtol_sim.params import SIM_PARAMS as sim_specs
-                    ok, why = stepper.reconfigure(h.changes(sim_specs, 0.1))
+                    ok, why = stepper.reconfigure(h.changes(SIM_PARAMS, 0.1))
                     tally.commands += ok
                     if not ok:
                         tally.refuse(f'sim reconfigure: {short(why.split(": ")[-1])}')
                     import dataclasses
-                    check_values(tally, sim_specs, dataclasses.asdict(stepper.plant.config),
+                    check_values(tally, SIM_PARAMS, dataclasses.asdict(stepper.plant.config),
                                  'sim reconfigure')
                 else:
                     b = under.bridge

@@ -92,6 +92,17 @@ def spin_until(node, condition, timeout):
     return condition()
 
 
+def on_bridge_diagnostics(node, sink, qos):
+    """Subscribe ``node`` to /diagnostics; append the bridge's key/values to ``sink``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    def on_diag(msg):
+        for status in msg.status:
+            if status.name.endswith('pvtol_bridge: MAVLink'):
+                sink.append({kv.key: kv.value for kv in status.values})
+    return node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, qos)
+
+
 def stamp_s(msg):
     """Return a message header's stamp in seconds."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

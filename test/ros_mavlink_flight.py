@@ -29,7 +29,6 @@ import os
 import tempfile
 
 from ament_index_python.packages import get_package_share_directory
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, PoseStamped
 from launch import LaunchDescription
 from launch.actions import IncludeLaunchDescription
@@ -37,7 +36,7 @@ from launch.launch_description_sources import PythonLaunchDescriptionSource
 import launch_testing.actions
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_env import private_mavlink_file, spin_until
+from ros_env import on_bridge_diagnostics, private_mavlink_file, spin_until
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 import yaml
@@ -100,11 +99,7 @@ class Probe:
                                      f'/{NS}/pvtol_bridge/attitude_target_out',
                                      cls.targets.append, reliable)
 
-        def on_diag(msg):
-            for s in msg.status:
-                if s.name.endswith('pvtol_bridge: MAVLink'):
-                    cls.bridge.append({kv.key: kv.value for kv in s.values})
-        cls.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, reliable)
+        on_bridge_diagnostics(cls.node, cls.bridge, reliable)
 
     @classmethod
     def tearDownClass(cls):

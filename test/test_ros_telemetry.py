@@ -35,14 +35,14 @@ import unittest
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from ros_env import private_mavlink_file, spin_until, stamp_s, UNAVAILABLE  # noqa: E402
+from ros_env import (on_bridge_diagnostics, private_mavlink_file, spin_until,  # noqa: E402
+                     stamp_s, UNAVAILABLE)
 
 if UNAVAILABLE:
     def test_topic_level_telemetry_timing():
         pytest.skip(UNAVAILABLE)
 else:
     from ament_index_python.packages import get_package_share_directory
-    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
     from launch import LaunchDescription
     from launch.actions import IncludeLaunchDescription
@@ -91,11 +91,7 @@ else:
             cls.node.create_subscription(Imu, f'/{NS}/imu',
                                          lambda m: cls.imus.append((time.time(), m)), reliable)
 
-            def on_diag(msg):
-                for s in msg.status:
-                    if s.name.endswith('pvtol_bridge: MAVLink'):
-                        cls.bridge.append({kv.key: kv.value for kv in s.values})
-            cls.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, reliable)
+            on_bridge_diagnostics(cls.node, cls.bridge, reliable)
 
         @classmethod
         def tearDownClass(cls):

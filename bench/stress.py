@@ -98,6 +98,7 @@ QUICK_TRIALS = 4
 LINK_TIMEOUT = 0.5            #: [s] the trials' link_timeout (its minimum)
 COMMAND_LOSS_BOUND = 0.25     #: [s] command loss -> LAND asked or channels released
 HEARTBEAT_LOSS_BOUND = LINK_TIMEOUT + 0.1
+REENABLE_BOUND = 0.1          #: [s] re-enable -> the first override: within two ticks
 VEHICLE = ('127.0.0.1', 40001)      #: the vehicle's address in the fuzzed bridge core
 INTRUDER = ('127.0.0.1', 40666)     #: another address sending the vehicle's system id
 NAN, INF = math.nan, math.inf
@@ -1528,6 +1529,9 @@ def check_bounds(f):
         broken.append(f'link_back: {t["silent_resume"]} silent resumes in {t["trials"]} trials')
     if t['reenable_refused'] or t['reenable_failed']:
         broken.append('link_back: re-enable after link back did not drive')
+    elif t['reenable_max_ms'] > REENABLE_BOUND * 1e3:
+        broken.append(f'link_back: re-enable -> first override {t["reenable_max_ms"]:.0f} ms '
+                      f'> {REENABLE_BOUND * 1e3:.0f} ms')
     t = f['arming']
     if t['accepted_throttle_up'] or t['arm_sent_throttle_up'] or t['failed'] \
             or t['refused_throttle_up'] < 2 * f['required_trials']:

@@ -100,7 +100,9 @@ class Plant:
         self._command_time = None
 
     def command(self, t, u1, u2):
-        """Take a command at time t; non-finite or huge commands raise ValueError."""
+        """Take a command at time t; non-numbers, non-finite or huge ones: ValueError."""
+        if isinstance(u1, bool) or isinstance(u2, bool):
+            raise ValueError(f'command refused, not numbers: u1={u1!r} u2={u2!r}')
         if not (math.isfinite(u1) and math.isfinite(u2)):
             raise ValueError(f'non-finite command refused: u1={u1!r} u2={u2!r}')
         if not (abs(u1) <= COMMAND_LIMIT and abs(u2) <= COMMAND_LIMIT):

@@ -74,3 +74,12 @@ def test_a_huge_finite_command_is_refused_and_the_samples_stay_finite(u1, u2):
         assert all(math.isfinite(v) for sample in out.poses + out.imus for v in sample)
     assert all(math.isfinite(v) for v in sim.plant.state)
     sim.command(1.0e3, -1.0e3)              # at the limit: taken
+
+
+def test_a_boolean_command_is_refused_not_flown_as_0_or_1():
+    sim = SimStepper(SimConfig(command_timeout=10.0))
+    sim.command(1.0, 0.0)
+    for u1, u2 in ((True, 0.0), (1.0, False)):
+        with pytest.raises(ValueError, match='not numbers'):
+            sim.command(u1, u2)
+    assert sim.plant._command == (1.0, 0.0)

@@ -29,8 +29,9 @@ go through the same metres round trip as the runner's messages.
 
 Two integrators of the same RK4 step:
 
-- ``'direct'``: ``pvtol_sim.model.rk4_step`` written over arrays, one sine and one
-  cosine per stage (8 per step): a straightforward numpy loop.
+- ``'direct'``: ``pvtol_control.rk4.rk4_step``, the step the embedded plant takes, called
+  on the (6, N) state with numpy's sine and cosine, one of each per stage (8 per step): a
+  straightforward numpy loop.
 - ``'rotation'`` (default): the same RK4 stages, rearranged.  Over a hold theta'' = u2 is
   constant, so the four stage angles of a step are theta_k, theta_k + beta_k - e,
   theta_k + beta_k and theta_k + 2 beta_k = theta_k+1, with e = h^2 u2 / 4 and
@@ -63,6 +64,7 @@ from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME, SIM_NODE_NAME as 
 from pvtol_control.params import SIM_PARAMS
 from pvtol_control.paramspec import defaults, load_params_file, ParamError, validate
 from pvtol_control.paramspec import whole_ratio
+from pvtol_control.rk4 import rk4_step
 from pvtol_control.settling import SETTLE_BANDS
 
 _G = frames.GRAVITY
@@ -137,7 +139,7 @@ class BatchResult:
 
 
 class _DirectKernel:
-    """RK4 of model (2) as ``pvtol_sim.model.rk4_step``, over arrays (8 sin/cos per step)."""
+    """RK4 of model (2): ``rk4.rk4_step``, the plant's, over arrays (8 sin/cos per step)."""
 
     def __init__(self, x, vx, y, vy, th, w, h, eps, dx, dy, ground):
         self.s = np.array([x, vx, y, vy, th, w], dtype=float)
@@ -154,46 +156,12 @@ class _DirectKernel:
         self.eps = self.eps[keep]
 
     def hold(self, u1, u2, n_steps, snaps):
-        h = self.h
-        h2 = 0.5 * h
-        h6 = h / 6.0
-        eu2 = self.eps * u2
-        dx = self.dx
-        g1 = self.dy - 1.0
+        h, eps, dx, dy = self.h, self.eps, self.dx, self.dy
         sin, cos = np.sin, np.cos
         for k in range(n_steps):
             for take in snaps.get(k, ()):
                 take(self.state())
-            x, vx, y, vy, th, w = self.s
-            s, c = sin(th), cos(th)
-            ax1 = -s * u1 + eu2 * c + dx
-            ay1 = c * u1 + eu2 * s + g1
-            w2 = w + h2 * u2
-            th2 = th + h2 * w
-            s, c = sin(th2), cos(th2)
-            ax2 = -s * u1 + eu2 * c + dx
-            ay2 = c * u1 + eu2 * s + g1
-            vx2 = vx + h2 * ax1
-            vy2 = vy + h2 * ay1
-            th3 = th + h2 * w2
-            s, c = sin(th3), cos(th3)
-            ax3 = -s * u1 + eu2 * c + dx
-            ay3 = c * u1 + eu2 * s + g1
-            vx3 = vx + h2 * ax2
-            vy3 = vy + h2 * ay2
-            w4 = w + h * u2
-            th4 = th + h * w2
-            s, c = sin(th4), cos(th4)
-            ax4 = -s * u1 + eu2 * c + dx
-            ay4 = c * u1 + eu2 * s + g1
-            vx4 = vx + h * ax3
-            vy4 = vy + h * ay3
-            new = np.array([x + h6 * (vx + 2.0 * (vx2 + vx3) + vx4),
-                            vx + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4),
-                            y + h6 * (vy + 2.0 * (vy2 + vy3) + vy4),
-                            vy + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4),
-                            th + h6 * (w + 4.0 * w2 + w4),
-                            w4])
+            new = np.array(rk4_step(self.s, u1, u2, eps, h, dx, dy, sin, cos))
             if self.ground:
                 down = (new[2] <= 0.0) & (new[3] <= 0.0)
                 if down.any():

@@ -31,11 +31,17 @@ the thrust must hold the aircraft up against m g, and dividing it by m g would n
 y = y_bar / g, u1 = u1_bar / (m g), u2 = u2_bar / J and eps = eps0 J / (m g).
 
 States are tuples (x, x', y, y', theta, theta').  ``Plant`` integrates (2) with a
-fixed-step RK4; the external disturbance is an acceleration in the paper's variables.
+fixed-step RK4, ``rk4_step``: the one of ``pvtol_control.rk4``, which the batch simulator
+runs over arrays too; the external disturbance is an acceleration in the paper's variables.
 """
 
 from dataclasses import dataclass
 import math
+
+from pvtol_control.rk4 import rk4_step
+
+__all__ = ['PhysicalParams', 'ground_contact', 'paper_rhs', 'physical_rhs', 'rk4_generic',
+           'rk4_step']
 
 _sin = math.sin
 _cos = math.cos
@@ -83,56 +89,6 @@ def physical_rhs(state_bar, u1_bar, u2_bar, params):
     return (vxb, (-u1_bar * s + params.eps0 * u2_bar * c) / m,
             vyb, (u1_bar * c + params.eps0 * u2_bar * s) / m - params.g,
             w, u2_bar / params.inertia)
-
-
-def rk4_step(state, u1, u2, eps, h, dx=0.0, dy=0.0):
-    """
-    One RK4 step of model (2) with the inputs and disturbance held over the step.
-
-    Written out by hand: theta'' = u2 is constant over the step, so the stage angles
-    are known in closed form, and each stage costs one sine and one cosine.
-    """
-    x, vx, y, vy, th, w = state
-    h2 = 0.5 * h
-    eu2 = eps * u2
-    g1 = dy - 1.0
-    # stage 1
-    s = _sin(th)
-    c = _cos(th)
-    ax1 = -s * u1 + eu2 * c + dx
-    ay1 = c * u1 + eu2 * s + g1
-    # stage 2 (and 3: same angular velocity)
-    w2 = w + h2 * u2
-    th2 = th + h2 * w
-    s = _sin(th2)
-    c = _cos(th2)
-    ax2 = -s * u1 + eu2 * c + dx
-    ay2 = c * u1 + eu2 * s + g1
-    vx2 = vx + h2 * ax1
-    vy2 = vy + h2 * ay1
-    th3 = th + h2 * w2
-    s = _sin(th3)
-    c = _cos(th3)
-    ax3 = -s * u1 + eu2 * c + dx
-    ay3 = c * u1 + eu2 * s + g1
-    vx3 = vx + h2 * ax2
-    vy3 = vy + h2 * ay2
-    # stage 4
-    w4 = w + h * u2
-    th4 = th + h * w2
-    s = _sin(th4)
-    c = _cos(th4)
-    ax4 = -s * u1 + eu2 * c + dx
-    ay4 = c * u1 + eu2 * s + g1
-    vx4 = vx + h * ax3
-    vy4 = vy + h * ay3
-    h6 = h / 6.0
-    return (x + h6 * (vx + 2.0 * (vx2 + vx3) + vx4),
-            vx + h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4),
-            y + h6 * (vy + 2.0 * (vy2 + vy3) + vy4),
-            vy + h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4),
-            th + h6 * (w + 4.0 * w2 + w4),
-            w4)
 
 
 def rk4_generic(rhs, state, h, *args):

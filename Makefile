@@ -21,7 +21,7 @@ $(STAMP): requirements-dev.txt src/pvtol_control/setup.py src/pvtol_sim/setup.py
 
 demo: $(STAMP)
 	$(RUN) -m pvtol_sim --config paper.yaml --csv out/paper.csv --plot out/paper.png
-	$(RUN) -m pvtol_control.gains config/paper.yaml
+	$(RUN) -m pvtol_control.core.gains config/paper.yaml
 
 test: $(STAMP)
 	$(RUN) -m pytest

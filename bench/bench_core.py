@@ -30,10 +30,10 @@ import math
 import time
 
 import numpy as np
-from pvtol_control import frames, observer
-from pvtol_control.configfiles import find_config
-from pvtol_control.controller import Controller
-from pvtol_control.observer import axis_transition
+from pvtol_control.core import frames, observer
+from pvtol_control.core.controller import Controller
+from pvtol_control.core.observer import axis_transition
+from pvtol_control.nodes.configfiles import find_config
 from pvtol_sim import runner
 from pvtol_sim.runner import Scenario, simulate
 

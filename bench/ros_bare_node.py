@@ -25,7 +25,7 @@ import argparse
 import sys
 
 from geometry_msgs.msg import AccelStamped, PointStamped, PoseStamped
-from pvtol_control.controller_node import SENSOR_QOS
+from pvtol_control.nodes.controller_node import SENSOR_QOS
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node

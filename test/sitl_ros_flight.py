@@ -36,7 +36,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
-from pvtol_control import frames
+from pvtol_control.core import frames
 from pvtol_sim.figures import flight_figures
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy

@@ -15,8 +15,8 @@
 """
 The batch simulator against the embedded runner, trajectory for trajectory.
 
-Same loop, two implementations: ``pvtol_control.batch.simulate`` (numpy over the batch)
-and ``pvtol_sim.runner.simulate`` (one trajectory, the cores the nodes use).  Each case
+Same loop, two implementations: ``pvtol_control.studies.batch.simulate`` (numpy over the
+batch) and ``pvtol_sim.runner.simulate`` (one trajectory, the cores the nodes use).  Each case
 compares x and z at every controller tick, in metres, until the batch declares the
 trajectory diverged, and the outcomes (settle time, divergence tick, largest pitch).
 """
@@ -26,10 +26,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pvtol_control import batch, lqr
-import pvtol_control.controller
-from pvtol_control.frames import GRAVITY
-from pvtol_control.law import nested_saturations, sat
+import pvtol_control.core.controller
+from pvtol_control.core.frames import GRAVITY
+from pvtol_control.core.law import nested_saturations, sat
+from pvtol_control.studies import batch, lqr
 from pvtol_sim import runner
 import pytest
 
@@ -122,7 +122,7 @@ def test_lqr_baseline_matches_the_single_runner_until_it_diverges(paper, monkeyp
     def lqr_law(x, vx, theta, theta_rate, a, b, c, d):
         return -sat(a, k[0] * x + k[1] * vx + k[2] * theta + k[3] * theta_rate), (False,) * 4
 
-    monkeypatch.setattr(pvtol_control.controller, 'nested_saturations', lqr_law)
+    monkeypatch.setattr(pvtol_control.core.controller, 'nested_saturations', lqr_law)
     runs = single_runs(scenario, LQR_CASES)
     eps, pitch0 = zip(*LQR_CASES)
     result = batch.simulate(settings, eps, np.radians(pitch0), DURATION, controller='lqr',

@@ -17,7 +17,7 @@
 import importlib.util
 from pathlib import Path
 
-from pvtol_control.configfiles import find_config
+from pvtol_control.nodes.configfiles import find_config
 from pvtol_sim.runner import Scenario
 
 BENCH = Path(__file__).resolve().parents[1] / 'bench' / 'bench_core.py'

@@ -24,7 +24,7 @@ import math
 
 from pvtol_bridge import calibrate
 from pvtol_bridge.flight import Clock
-from pvtol_control.paramspec import load_params_file
+from pvtol_control.nodes.paramspec import load_params_file
 from pvtol_sim.mavlink_runner import make_bridge
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
 import pytest

@@ -20,8 +20,8 @@ import json
 import math
 from pathlib import Path
 
-from pvtol_control.paramspec import ParamError
-from pvtol_control.settling import settle_time
+from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.studies.settling import settle_time
 from pvtol_sim.__main__ import main
 from pvtol_sim.runner import COLUMNS, Scenario, simulate, summarize
 import pytest

@@ -12,12 +12,12 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The paper<->ROS mapping of pvtol_control.frames held against model (2)."""
+"""The paper<->ROS mapping of pvtol_control.core.frames held against model (2)."""
 
 import math
 import random
 
-from pvtol_control import frames
+from pvtol_control.core import frames
 from pvtol_sim.model import paper_rhs
 import pytest
 

@@ -24,7 +24,7 @@ import time
 
 from hypothesis import given, HealthCheck, settings, strategies as st
 from pvtol_bridge.link import MavlinkLink
-from pvtol_control.configfiles import find_config
+from pvtol_control.nodes.configfiles import find_config
 from pvtol_sim.mavlink_runner import make_bridge, simulate_mavlink
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
 from pvtol_sim.runner import Scenario
@@ -398,7 +398,7 @@ def test_non_finite_telemetry_never_becomes_a_sample(values):
 def test_config_files_validate():
     from pvtol_bridge.core import configs_from_params
     from pvtol_bridge.params import BRIDGE_PARAMS
-    from pvtol_control.paramspec import load_params_file
+    from pvtol_control.nodes.paramspec import load_params_file
     for name, profile in (('mavlink_ardupilot.yaml', 'ardupilot'), ('mavlink_px4.yaml', 'px4'),
                           ('mavlink_ardupilot_sitl.yaml', 'ardupilot')):
         values = load_params_file(find_config(name), 'pvtol_bridge', BRIDGE_PARAMS)

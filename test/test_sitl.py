@@ -45,7 +45,7 @@ import shutil
 import subprocess
 import sys
 
-from pvtol_control.configfiles import find_config
+from pvtol_control.nodes.configfiles import find_config
 from pvtol_sim.figures import BOUNDS, failures, flight_figures
 import pytest
 

@@ -29,8 +29,8 @@ import dataclasses
 import math
 import os
 
-from pvtol_control.configfiles import find_config
-from pvtol_control.paramspec import load_params_file
+from pvtol_control.nodes.configfiles import find_config
+from pvtol_control.nodes.paramspec import load_params_file
 from pvtol_sim import ardupilot
 from pvtol_sim.figures import failures, flight_figures
 from pvtol_sim.mavlink_runner import simulate_mavlink

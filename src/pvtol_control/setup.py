@@ -38,7 +38,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = pvtol_control.controller_node:main',
+            'controller = pvtol_control.nodes.controller_node:main',
         ],
     },
 )

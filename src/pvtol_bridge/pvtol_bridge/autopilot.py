@@ -47,7 +47,7 @@ and MPC_MAN_TILT_MAX (angle_max, degrees).  Pure: dicts in, dicts out.
 
 import math
 
-from pvtol_control.paramspec import ParamError, validate
+from pvtol_control.nodes.paramspec import ParamError, validate
 
 
 def wanted(profile, values):

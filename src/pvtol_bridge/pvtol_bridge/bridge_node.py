@@ -36,9 +36,9 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from pvtol_bridge.core import Bridge, configs_from_params, PoseSample
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
-from pvtol_control import frames
-from pvtol_control.paramspec import ParamError
-from pvtol_control.rosnode import changes, declare, publisher, result, spin
+from pvtol_control.core import frames
+from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.nodes.rosnode import changes, declare, publisher, result, spin
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data

@@ -52,8 +52,8 @@ from pvtol_bridge.core import Bridge, configs_from_params, mode_name, ProbeInput
 from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
-from pvtol_control.controller import Controller, ControllerConfig
-from pvtol_control.paramspec import load_params_file, ParamError, validate
+from pvtol_control.core.controller import Controller, ControllerConfig
+from pvtol_control.nodes.paramspec import load_params_file, ParamError, validate
 import yaml
 
 POLL_HZ = 100.0

@@ -84,8 +84,8 @@ from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
 from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, COMMAND_INTERFACES
 from pvtol_bridge.params import FAILSAFE_ACTIONS, PROFILES
 from pvtol_bridge.timesync import BootClock
-from pvtol_control import frames
-from pvtol_control.paramspec import build, defaults, ParamError, validate
+from pvtol_control.core import frames
+from pvtol_control.nodes.paramspec import build, defaults, ParamError, validate
 
 os.environ.setdefault('MAVLINK20', '1')
 

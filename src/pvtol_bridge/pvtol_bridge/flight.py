@@ -29,8 +29,8 @@ import math
 import time
 
 from pvtol_bridge.core import ImuSample
-from pvtol_control.params import CONTROLLER_PARAMS
-from pvtol_control.paramspec import defaults
+from pvtol_control.nodes.params import CONTROLLER_PARAMS
+from pvtol_control.nodes.paramspec import defaults
 
 #: The age beyond which the controller ignores telemetry [s]: the controller node's
 #: ``input_timeout`` default, from its one place.

@@ -37,7 +37,7 @@ controller periods) puts the failsafe within 0.2 s of the last command at 20 Hz.
 
 import math
 
-from pvtol_control.paramspec import ParamSpec
+from pvtol_control.nodes.paramspec import ParamSpec
 
 NODE_NAME = 'pvtol_bridge'
 

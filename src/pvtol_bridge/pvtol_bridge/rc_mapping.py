@@ -25,7 +25,7 @@ between the two can disagree.
 Sticks.  ``throttle`` is in [0, 1] (0 = stick down): ArduPilot's ``control_in`` / 1000.
 ``pitch`` and ``roll`` are in [-1, 1] with ArduPilot's sign: positive is PWM above
 trim, i.e. pitch *nose up* and roll *right wing down*.  ROS pitch is nose-down positive
-(pvtol_control.frames), so a positive ROS pitch command is a negative stick.
+(pvtol_control.core.frames), so a positive ROS pitch command is a negative stick.
 
 PWM (ArduPilot RC_Channel.cpp).  A throttle channel reads
 ``control_in = int(1000 (pwm - (min + dz)) / (max - (min + dz)))`` (``pwm_to_range_dz``,
@@ -56,7 +56,7 @@ import math
 from typing import NamedTuple
 
 from pvtol_bridge.params import RC_MAPPING_PARAMS, THROTTLE_CURVES
-from pvtol_control.paramspec import defaults
+from pvtol_control.nodes.paramspec import defaults
 
 #: Default values come from the parameter table, their one place (ArduCopter's).
 _D = defaults(RC_MAPPING_PARAMS)

@@ -19,7 +19,7 @@ import math
 import pathlib
 
 from pvtol_bridge import attitude_target as target
-from pvtol_control.paramspec import ParamError
+from pvtol_control.nodes.paramspec import ParamError
 import pytest
 
 

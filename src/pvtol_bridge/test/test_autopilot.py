@@ -18,7 +18,7 @@ import math
 
 from pvtol_bridge import autopilot
 from pvtol_bridge.params import BRIDGE_PARAMS
-from pvtol_control.paramspec import defaults, ParamError
+from pvtol_control.nodes.paramspec import defaults, ParamError
 import pytest
 
 CONFIGURED = defaults(BRIDGE_PARAMS)

@@ -24,7 +24,7 @@ import os
 from pvtol_bridge import core
 from pvtol_bridge.core import Bridge, configs_from_params, ProbeInput
 from pvtol_bridge.link import LinkError, load_signing_key
-from pvtol_control.paramspec import ParamError
+from pvtol_control.nodes.paramspec import ParamError
 import pytest
 
 os.environ.setdefault('MAVLINK20', '1')

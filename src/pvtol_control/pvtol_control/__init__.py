@@ -11,4 +11,10 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The paper's PVTOL controller: law (4)-(5), nested saturations (65), observer (66)."""
+"""
+The paper's PVTOL controller: law (4)-(5), nested saturations (65), observer (66).
+
+One subpackage per role: ``core`` (what the controller is: law, observer, frames,
+controller, gains, the RK4 of model (2)), ``nodes`` (what serves the nodes: parameters,
+supervisor, node) and ``studies`` (what studies it: batch, LQR, robustness).
+"""

@@ -23,9 +23,9 @@ from pathlib import Path
 import warnings
 
 import numpy as np
-from pvtol_control import batch, lqr
-from pvtol_control.analysis import eps_bound
-from pvtol_control.paramspec import ParamError
+from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.studies import batch, lqr
+from pvtol_control.studies.analysis import eps_bound
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config' / 'paper.yaml'

@@ -17,9 +17,9 @@
 import math
 
 from hypothesis import given, settings, strategies as st
-from pvtol_control.controller import Controller, ControllerConfig, NonFiniteInput
-from pvtol_control.frames import GRAVITY
-from pvtol_control.paramspec import ParamError
+from pvtol_control.core.controller import Controller, ControllerConfig, NonFiniteInput
+from pvtol_control.core.frames import GRAVITY
+from pvtol_control.nodes.paramspec import ParamError
 import pytest
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)

@@ -17,7 +17,7 @@
 import math
 from pathlib import Path
 
-from pvtol_control import gains
+from pvtol_control.core import gains
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config' / 'paper.yaml'

@@ -16,7 +16,7 @@
 
 import math
 
-from pvtol_control.law import altitude_law, nested_saturations, sat
+from pvtol_control.core.law import altitude_law, nested_saturations, sat
 import pytest
 
 PAPER = {'a': 0.25, 'b': 0.12, 'c': 0.6, 'd': 0.03}

@@ -15,8 +15,8 @@
 """The LQR baseline: its Riccati solution, its gain and the sampled loop it closes."""
 
 import numpy as np
-from pvtol_control import lqr
-from pvtol_control.observer import axis_transition
+from pvtol_control.core.observer import axis_transition
+from pvtol_control.studies import lqr
 import pytest
 
 T = 1.0 / 20.0

@@ -16,7 +16,7 @@
 
 import math
 
-from pvtol_control.observer import axis_transition, expm, Observer
+from pvtol_control.core.observer import axis_transition, expm, Observer
 import pytest
 
 
@@ -107,7 +107,7 @@ def test_observer_refuses_bad_gains():
 def test_the_closed_form_transition_is_the_exponential_to_1e_12():
     import random
 
-    from pvtol_control.observer import axis_transition, transition
+    from pvtol_control.core.observer import axis_transition, transition
     rng = random.Random(7)
     cases = [(4.0, 2.0), (2.0, 1.0), (1.0, 3.0)]          # real, repeated, complex roots
     cases += [(rng.uniform(0.2, 10.0), rng.uniform(0.2, 20.0)) for _ in range(30)]

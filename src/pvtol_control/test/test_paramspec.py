@@ -17,9 +17,9 @@
 import math
 from pathlib import Path
 
-from pvtol_control.params import CONTROLLER_PARAMS
-from pvtol_control.paramspec import (check_value, load_params_file, node_section, ParamError,
-                                     ParamSpec, validate)
+from pvtol_control.nodes.params import CONTROLLER_PARAMS
+from pvtol_control.nodes.paramspec import (check_value, load_params_file, node_section,
+                                           ParamError, ParamSpec, validate)
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config'

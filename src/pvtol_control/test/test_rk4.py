@@ -17,7 +17,7 @@
 import math
 
 import numpy as np
-from pvtol_control.rk4 import rk4_step
+from pvtol_control.core.rk4 import rk4_step
 
 #: (state, u1, u2, eps, h, dx, dy): hover, a tilted climb with a disturbance, a spin.
 CASES = [((0.0, 0.0, 0.1, 0.0, 0.0, 0.0), 1.0, 0.0, 0.0, 0.01, 0.0, 0.0),

@@ -16,9 +16,9 @@
 
 import math
 
-from pvtol_control import frames
-from pvtol_control.paramspec import ParamError
-from pvtol_control.supervisor import ControllerSupervisor
+from pvtol_control.core import frames
+from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.nodes.supervisor import ControllerSupervisor
 import pytest
 
 

@@ -27,8 +27,8 @@ import math
 import os
 import sys
 
-from pvtol_control.configfiles import find_config
-from pvtol_control.paramspec import check_value, ParamError
+from pvtol_control.nodes.configfiles import find_config
+from pvtol_control.nodes.paramspec import check_value, ParamError
 from pvtol_sim.params import SIM_PARAMS
 from pvtol_sim.runner import COLUMNS, Scenario, simulate, summarize
 

@@ -34,8 +34,8 @@ from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.crossaxis import cross_plane
 from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import load_signing_key, MavlinkLink
-from pvtol_control.controller import Controller
-from pvtol_control.paramspec import ParamError, whole_ratio
+from pvtol_control.core.controller import Controller
+from pvtol_control.nodes.paramspec import ParamError, whole_ratio
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
 from pvtol_sim.runner import COLUMNS
 
@@ -174,7 +174,7 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
     """
     from pvtol_bridge.link import LinkError
     from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE
-    from pvtol_control.paramspec import load_params_file
+    from pvtol_control.nodes.paramspec import load_params_file
     bridge_values = load_params_file(bridge_path or path, BRIDGE_NODE)
     try:
         configs_from_params(bridge_values)

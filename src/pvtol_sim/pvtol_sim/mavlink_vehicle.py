@@ -84,10 +84,10 @@ import sys
 import time
 
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
-from pvtol_control import frames
-from pvtol_control.configfiles import find_config
-from pvtol_control.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
-from pvtol_control.paramspec import validate
+from pvtol_control.core import frames
+from pvtol_control.nodes.configfiles import find_config
+from pvtol_control.nodes.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
+from pvtol_control.nodes.paramspec import validate
 from pvtol_sim import ardupilot
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import Plant, SimConfig

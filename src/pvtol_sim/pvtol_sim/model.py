@@ -31,14 +31,15 @@ the thrust must hold the aircraft up against m g, and dividing it by m g would n
 y = y_bar / g, u1 = u1_bar / (m g), u2 = u2_bar / J and eps = eps0 J / (m g).
 
 States are tuples (x, x', y, y', theta, theta').  ``Plant`` integrates (2) with a
-fixed-step RK4, ``rk4_step``: the one of ``pvtol_control.rk4``, which the batch simulator
-runs over arrays too; the external disturbance is an acceleration in the paper's variables.
+fixed-step RK4, ``rk4_step``: the one of ``pvtol_control.core.rk4``, which the batch
+simulator runs over arrays too; the external disturbance is an acceleration in the
+paper's variables.
 """
 
 from dataclasses import dataclass
 import math
 
-from pvtol_control.rk4 import rk4_step
+from pvtol_control.core.rk4 import rk4_step
 
 __all__ = ['PhysicalParams', 'ground_contact', 'paper_rhs', 'physical_rhs', 'rk4_generic',
            'rk4_step']

@@ -13,12 +13,12 @@
 # limitations under the License.
 
 """
-The simulator's parameters, re-exported from their one place, pvtol_control.params.
+The simulator's parameters, re-exported from their one place, pvtol_control.nodes.params.
 
 Shared by the sim node and the embedded runner.  Defaults are the paper's scenario:
 the vehicle starts at rest at the origin with pitch -6 degrees and no coupling.
 """
 
-from pvtol_control.params import SIM_NODE_NAME as NODE_NAME, SIM_PARAMS
+from pvtol_control.nodes.params import SIM_NODE_NAME as NODE_NAME, SIM_PARAMS
 
 __all__ = ['NODE_NAME', 'SIM_PARAMS']

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import math
 import random
 
-from pvtol_control import frames
-from pvtol_control.paramspec import build, defaults
+from pvtol_control.core import frames
+from pvtol_control.nodes.paramspec import build, defaults
 from pvtol_sim.model import ground_contact, rk4_step
 from pvtol_sim.params import SIM_PARAMS
 

@@ -25,10 +25,10 @@ scenario for this runner and for the ROS nodes alike.
 from dataclasses import dataclass
 import math
 
-from pvtol_control.controller import Controller, ControllerConfig
-from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME as CONTROLLER_NODE
-from pvtol_control.paramspec import load_params_file, whole_ratio
-from pvtol_control.settling import SETTLE_BANDS, settle_time
+from pvtol_control.core.controller import Controller, ControllerConfig
+from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME as CONTROLLER_NODE
+from pvtol_control.nodes.paramspec import load_params_file, whole_ratio
+from pvtol_control.studies.settling import SETTLE_BANDS, settle_time
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import Plant, Sensors, SimConfig
 

@@ -32,9 +32,9 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
-from pvtol_control import frames
-from pvtol_control.paramspec import ParamError
-from pvtol_control.rosnode import changes, declare, publisher, result, spin
+from pvtol_control.core import frames
+from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.nodes.rosnode import changes, declare, publisher, result, spin
 from pvtol_sim.params import NODE_NAME, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper

@@ -24,7 +24,7 @@ import dataclasses
 from dataclasses import dataclass
 import math
 
-from pvtol_control.paramspec import check_value, ParamError, whole_ratio
+from pvtol_control.nodes.paramspec import check_value, ParamError, whole_ratio
 from pvtol_sim.params import SIM_PARAMS
 from pvtol_sim.plant import Plant, Sensors
 

@@ -16,7 +16,7 @@
 
 import math
 
-from pvtol_control.paramspec import ParamError
+from pvtol_control.nodes.paramspec import ParamError
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
 import pytest

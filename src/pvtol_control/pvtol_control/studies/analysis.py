@@ -15,8 +15,8 @@
 """
 Robustness map: settle time or failure over eps x initial pitch, against the bound (64).
 
-``python -m pvtol_control.analysis robustness`` flies the closed loop of a params file
-(default: the paper's, config/paper.yaml) on a grid of the coupling eps of (2) and the
+``python -m pvtol_control.studies.analysis robustness`` flies the closed loop of a params
+file (default: the paper's, config/paper.yaml) on a grid of the coupling eps of (2) and the
 initial pitch, with ``batch.simulate``, for the nested saturations (65) and for the LQR
 baseline of ``lqr`` (same observer (66), same altitude law (4)-(5), same |u2| <= a of
 (7)).  It writes the CSV of every cell, a PNG with both maps side by side and the bound
@@ -37,10 +37,10 @@ import time
 
 import numpy as np
 
-from pvtol_control import batch, lqr
-from pvtol_control.configfiles import find_config
-from pvtol_control.gains import check_gains
-from pvtol_control.paramspec import ParamError
+from pvtol_control.core.gains import check_gains
+from pvtol_control.nodes.configfiles import find_config
+from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.studies import batch, lqr
 
 CONTROLLERS = ('nested', 'lqr')
 LABELS = {'nested': 'nested saturations (65)', 'lqr': 'LQR baseline, |u2| <= a'}
@@ -248,7 +248,7 @@ def plot(path, results, eps_values, pitch0_deg, bound, duration, title,
 
 def build_parser():
     """Build the argument parser (its --help documents every flag)."""
-    parser = argparse.ArgumentParser(prog='python -m pvtol_control.analysis',
+    parser = argparse.ArgumentParser(prog='python -m pvtol_control.studies.analysis',
                                      description='Analyses of the closed loop, run in batch.')
     sub = parser.add_subparsers(dest='command', required=True)
     p = sub.add_parser(

@@ -31,10 +31,10 @@ constraints) and keeps the numbers /diagnostics reports.  Time is always an argu
 import math
 import numbers
 
-from pvtol_control.controller import Controller, ControllerConfig
-from pvtol_control.gains import check_gains
-from pvtol_control.params import CONTROLLER_PARAMS
-from pvtol_control.paramspec import check_value, ParamError, validate
+from pvtol_control.core.controller import Controller, ControllerConfig
+from pvtol_control.core.gains import check_gains
+from pvtol_control.nodes.params import CONTROLLER_PARAMS
+from pvtol_control.nodes.paramspec import check_value, ParamError, validate
 
 SATURATION_NAMES = ('sigma_a', 'sigma_b', 'sigma_c', 'sigma_d')
 _SETPOINT_SPECS = {s.name: s for s in CONTROLLER_PARAMS if s.name.startswith('setpoint_')}

@@ -21,7 +21,7 @@ This module imports rclpy and message types; the cores never import it.
 import signal
 import sys
 
-from pvtol_control.paramspec import ParamError
+from pvtol_control.nodes.paramspec import ParamError
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 import rclpy

@@ -29,7 +29,7 @@ go through the same metres round trip as the runner's messages.
 
 Two integrators of the same RK4 step:
 
-- ``'direct'``: ``pvtol_control.rk4.rk4_step``, the step the embedded plant takes, called
+- ``'direct'``: ``pvtol_control.core.rk4.rk4_step``, the step the embedded plant takes, called
   on the (6, N) state with numpy's sine and cosine, one of each per stage (8 per step): a
   straightforward numpy loop.
 - ``'rotation'`` (default): the same RK4 stages, rearranged.  Over a hold theta'' = u2 is
@@ -49,7 +49,7 @@ Outcome of a trajectory (``BatchResult``), from the true state at the ticks:
   A diverged trajectory is frozen at that tick (taken out of the batch).
 - settle time: the first tick after which |x - x_d| <= 1 cm, |z - z_d| <= 5 mm and
   |pitch| <= 0.5 deg hold at every tick to the end (the bands of
-  ``pvtol_control.settling.SETTLE_BANDS``; 0 if they always hold).
+  ``pvtol_control.studies.settling.SETTLE_BANDS``; 0 if they always hold).
 - failed: diverged, or not settled by the end (still outside a band at the last tick).
 """
 
@@ -58,14 +58,14 @@ import math
 
 import numpy as np
 
-from pvtol_control import frames
-from pvtol_control.observer import axis_transition
-from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME, SIM_NODE_NAME as SIM_NODE
-from pvtol_control.params import SIM_PARAMS
-from pvtol_control.paramspec import defaults, load_params_file, ParamError, validate
-from pvtol_control.paramspec import whole_ratio
-from pvtol_control.rk4 import rk4_step
-from pvtol_control.settling import SETTLE_BANDS
+from pvtol_control.core import frames
+from pvtol_control.core.observer import axis_transition
+from pvtol_control.core.rk4 import rk4_step
+from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME, SIM_NODE_NAME as SIM_NODE
+from pvtol_control.nodes.params import SIM_PARAMS
+from pvtol_control.nodes.paramspec import defaults, load_params_file, ParamError, validate
+from pvtol_control.nodes.paramspec import whole_ratio
+from pvtol_control.studies.settling import SETTLE_BANDS
 
 _G = frames.GRAVITY
 

@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from pvtol_control import frames
-from pvtol_control.law import altitude_law, nested_saturations
-from pvtol_control.observer import Observer
-from pvtol_control.params import CONTROLLER_PARAMS
-from pvtol_control.paramspec import build, defaults, ParamError
+from pvtol_control.core import frames
+from pvtol_control.core.law import altitude_law, nested_saturations
+from pvtol_control.core.observer import Observer
+from pvtol_control.nodes.params import CONTROLLER_PARAMS
+from pvtol_control.nodes.paramspec import build, defaults, ParamError
 
 _isfinite = math.isfinite
 _G = frames.GRAVITY

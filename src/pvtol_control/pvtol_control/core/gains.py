@@ -15,7 +15,7 @@
 """
 Gain checker: the paper's constraints (56), (31), the bound (64) and the observer's P.
 
-Run as ``python -m pvtol_control.gains PARAMS_FILE [--strict]``: prints one row per
+Run as ``python -m pvtol_control.core.gains PARAMS_FILE [--strict]``: prints one row per
 constraint with its margin (how far it holds: negative means it fails); with
 ``--strict`` the exit status is 1 when any constraint fails.
 
@@ -40,8 +40,8 @@ from dataclasses import dataclass
 import math
 import sys
 
-from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME
-from pvtol_control.paramspec import load_params_file, ParamError
+from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME
+from pvtol_control.nodes.paramspec import load_params_file, ParamError
 
 
 @dataclass(frozen=True)
@@ -240,7 +240,7 @@ def format_report(report):
 def main(argv=None):
     """Command line entry point; returns the exit status."""
     parser = argparse.ArgumentParser(
-        prog='python -m pvtol_control.gains',
+        prog='python -m pvtol_control.core.gains',
         description="Check controller gains against the paper's constraints (56), (31), "
                     "(64), (70) and the observer's Lyapunov matrix (69).")
     parser.add_argument('params_file', help='ROS 2 params file with a pvtol_controller section')

@@ -41,7 +41,7 @@ part, so the comparison is about robustness, not about a faster tuning.
 
 import numpy as np
 
-from pvtol_control.observer import expm
+from pvtol_control.core.observer import expm
 
 #: Default LQR weights: state (x, x', theta, theta') in paper variables, and input u2.
 DEFAULT_Q = (1.0, 1.0, 1.0, 1.0)

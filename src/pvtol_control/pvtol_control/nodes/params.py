@@ -22,7 +22,7 @@ d 0.03, T = 1/20 s, k11 4, k12 2, k21 4, k22 2, and its scenario's hover target
 
 import math
 
-from pvtol_control.paramspec import ParamSpec
+from pvtol_control.nodes.paramspec import ParamSpec
 
 NODE_NAME = 'pvtol_controller'
 

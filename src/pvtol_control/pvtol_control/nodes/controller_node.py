@@ -24,10 +24,10 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PointStamped, PoseStamped, TwistStamped
-from pvtol_control import frames
-from pvtol_control.params import CONTROLLER_PARAMS, NODE_NAME
-from pvtol_control.rosnode import changes, declare, publisher, result, spin
-from pvtol_control.supervisor import ControllerSupervisor
+from pvtol_control.core import frames
+from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME
+from pvtol_control.nodes.rosnode import changes, declare, publisher, result, spin
+from pvtol_control.nodes.supervisor import ControllerSupervisor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu

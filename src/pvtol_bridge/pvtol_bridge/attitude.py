@@ -217,6 +217,20 @@ class PitchAdapter:
         self.theta, self.rate = theta, rate
 
 
+def bounded(model, value):
+    """
+    Return a setpoint within what full stick would ask: +-``angle_max`` or +-``rate_max``.
+
+    The attitude-target path has no stick to saturate, so this is its bound: a setpoint
+    the RC path could not send is not sent either, whatever u2 came in.
+    """
+    if model.mapping == ANGLE:
+        return max(-model.angle_max, min(model.angle_max, value))
+    if model.mapping == RATE:
+        return max(-model.rate_max, min(model.rate_max, value))
+    raise ValueError(f'no angle or rate setpoint in the {model.mapping!r} mapping')
+
+
 def stick(model, value):
     """
     Return the stick in [-1, 1] that asks the autopilot for ``value`` (autopilot sign).

@@ -63,7 +63,9 @@ Safety rules (DESIGN.md, SAFETY CONTRACT):
   switch does; not in the mode within ``mode_timeout``: ``failsafe_action``.  The
   failsafe ``land`` asks for LAND holding level at the hover estimate, then stops the
   stream; ``release`` stops the stream and asks for the mode of before enable.
-- Non-finite commands are dropped before the mapping; PWM is clamped by ``rc_mapping``.
+- Non-finite commands are dropped before the mapping; PWM is clamped by ``rc_mapping``;
+  an attitude target never asks beyond full stick (+-ANGLE_MAX, +-ACRO_RP_RATE) and its
+  thrust stays in [0, 1].
 - Telemetry and heartbeats from a system other than the locked vehicle are ignored; so
   are frames with the vehicle's id from a new address while the address the stream is
   pinned to still sends heartbeats (within ``link_timeout``): only a vehicle that went
@@ -77,7 +79,7 @@ import os
 from typing import NamedTuple
 
 from pvtol_bridge import attitude_target as target, autopilot, rc_mapping
-from pvtol_bridge.attitude import ANGLE, AxisModel, DIRECT, hold_stick, hold_target
+from pvtol_bridge.attitude import ANGLE, AxisModel, bounded, DIRECT, hold_stick, hold_target
 from pvtol_bridge.attitude import PitchAdapter, RATE
 from pvtol_bridge.crossaxis import cross_plane, CrossAxisConfig, CrossAxisHold
 from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
@@ -1062,6 +1064,8 @@ class Bridge:
             roll = hold_target(self._axis_model(mapping, roll=True),
                                0.0 if angle is None else angle, att.roll)
         out = self._thrust_output(now, u1, self._target_boost())
+        pitch = bounded(self.pitch.model, pitch)
+        roll = bounded(self._axis_model(mapping, roll=True), roll)
         if mapping == ANGLE:
             return target.angle_target(roll, pitch, self._yaw0, out)
         return target.rate_target(roll, pitch, target.yaw_hold_rate(att.yaw, self._yaw0), out)

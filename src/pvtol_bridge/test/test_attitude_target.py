@@ -18,6 +18,7 @@ import importlib.util
 import math
 import pathlib
 
+from hypothesis import given, settings, strategies as st
 from pvtol_bridge import attitude_target as target
 from pvtol_control.nodes.paramspec import ParamError
 import pytest
@@ -241,3 +242,38 @@ def test_px4_streams_first_then_asks_for_offboard():
     bridge.request_enable(False, t + 0.1)
     step(bridge, link, t + 0.1, mode=6 << 16)
     assert link.of('COMMAND_LONG')[-1].command == 21     # MAV_CMD_NAV_LAND
+
+
+hostile = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                    st.floats(-1e6, 1e6), st.sampled_from([1e300, -1e300, 5e-324, 0.0]))
+
+
+@settings(max_examples=60, deadline=None)
+@given(mapping=st.sampled_from(['angle', 'rate']),
+       inputs=st.lists(st.tuples(hostile, hostile, st.floats(-3.0, 3.0), st.floats(-1e3, 1e3),
+                                 st.floats(-3.0, 3.0)), min_size=1, max_size=30))
+def test_whatever_comes_in_the_targets_stay_within_what_full_stick_would_ask(mapping, inputs):
+    bridge, link = enabled(hover_estimation=False, pitch_mapping=mapping)
+    step(bridge, link, 1.05, mode=20)
+    bridge.hover.airborne = True
+    model = bridge.pitch.model
+    t = 1.05
+    for accel, u2, pitch, down, yaw in inputs:
+        t += 0.05
+        link.inbox = telemetry(t, pitch=pitch, yaw=yaw, down=down)
+        bridge.poll(t)
+        bridge.set_command(t, accel, u2)
+        bridge.tick(t)
+        if bridge.state != 'driving':
+            break
+    for msg in link.of('SET_ATTITUDE_TARGET'):
+        values = (*msg.q, msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        assert all(math.isfinite(v) for v in values) and 0.0 <= msg.thrust <= 1.0
+        assert sum(v * v for v in msg.q) == pytest.approx(1.0, abs=1e-6)
+        if msg.type_mask == 0b111:
+            roll, pitch, _ = target.euler_from_quaternion(msg.q)
+            assert abs(pitch) <= model.angle_max + 1e-6 and abs(roll) <= model.angle_max + 1e-6
+        else:
+            assert abs(msg.body_pitch_rate) <= model.rate_max + 1e-9
+            assert abs(msg.body_roll_rate) <= model.rate_max + 1e-9
+            assert abs(msg.body_yaw_rate) <= math.pi / 0.5 + 1e-9

@@ -122,11 +122,16 @@ def start_controller(params_file, namespace='pvtol'):
 
 
 def kill9(process):
-    """SIGKILL ``process`` (no shutdown hook runs); return the monotonic time of the kill."""
+    """
+    SIGKILL ``process`` (a Popen, or a pid); return the monotonic time of the kill.
+
+    No shutdown hook runs.  A Popen is waited for, so it leaves no zombie.
+    """
     import signal
     killed = time.monotonic()
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait(timeout=5.0)
+    os.kill(getattr(process, 'pid', process), signal.SIGKILL)
+    if hasattr(process, 'wait'):
+        process.wait(timeout=5.0)
     return killed
 
 

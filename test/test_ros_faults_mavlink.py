@@ -162,7 +162,7 @@ else:
                 self.drive()
                 pid = bridge_pid()
                 self.assertIsNotNone(pid, 'bridge process not found')
-                killed = kill9_pid(pid)
+                killed = kill9(pid)
                 time.sleep(3.6)
                 last = events_since(EVENTS, killed - 1.0, {'override'})[-1]['t']
                 expired = events_since(EVENTS, killed, {'override_expired'})
@@ -176,10 +176,3 @@ else:
             finally:
                 controller.kill()
                 controller.wait()
-
-    def kill9_pid(pid):
-        """SIGKILL ``pid``; return the monotonic time of the kill."""
-        import signal
-        killed = time.monotonic()
-        os.kill(pid, signal.SIGKILL)
-        return killed

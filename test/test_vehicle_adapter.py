@@ -226,3 +226,26 @@ def test_px4_refuses_offboard_without_a_stream_and_lands_when_it_stops():
     assert vehicle.mode == ardupilot.GUIDED_NOGPS
     run(0.2, False)
     assert vehicle.mode == ardupilot.LAND and vehicle.failsafe == 'offboard'
+
+
+def test_the_simulators_guided_rules_are_the_firmwares():
+    # handle_message_set_attitude_target: only in guided modes; the throttle-ignore bit,
+    # rates given in part or a quaternion off unit length re-initialise (level, climb 0)
+    copter = ardupilot.ArduCopter(ardupilot.CopterParams(guid_options=8))
+    level, tilted = (1.0, 0.0, 0.0, 0.0), (0.9962, 0.0, 0.0872, 0.0)   # 10 deg nose up
+    assert not copter.set_attitude_target(0b111, tilted, (0.0, 0.0, 0.0), 0.4)   # STABILIZE
+    copter.set_mode(ardupilot.GUIDED_NOGPS)
+    assert copter.set_attitude_target(0b111, tilted, (0.0, 0.0, 0.0), 0.4)
+    assert copter.guided.angles[1] == pytest.approx(math.radians(10.0), abs=1e-3)
+    assert copter.guided.use_thrust and copter.guided.thrust == 0.4
+    for mask, q, thrust in ((0b1000111, tilted, 0.4), (0b011, tilted, 0.4),
+                            (0b111, (1.0, 0.0, 0.1, 0.0), 0.4), (0b10000111, level, 0.4),
+                            (0b111, tilted, math.nan)):
+        assert not copter.set_attitude_target(mask, q, (0.0, 0.0, 0.0), thrust)
+        assert copter.guided.angles == (0.0, 0.0) and not copter.guided.use_thrust
+    assert copter.set_attitude_target(0b10000000, level, (0.0, 0.2, 0.0), 0.4)  # rates
+    assert copter.guided.angles is None and copter.guided.rates == (0.0, 0.2)
+    climb = ardupilot.ArduCopter()                    # GUID_OPTIONS 0: thrust is a climb rate
+    climb.set_mode(ardupilot.GUIDED_NOGPS)
+    assert climb.set_attitude_target(0b111, level, (0.0, 0.0, 0.0), 0.75)
+    assert not climb.guided.use_thrust and climb.guided.climb == pytest.approx(1.25)

@@ -735,7 +735,7 @@ class Bridge:
                                         or self.config.attitude_target):
             return False        # calibrate with rc_override: the loop models are the same
         if probe_input is not None and not all(
-                isinstance(v, (int, float)) and math.isfinite(v)
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
                 for v in probe_input if v is not None):
             return False        # a non-finite stick or scale must never reach an actuator
         self.probe_input = probe_input
@@ -1072,9 +1072,8 @@ class Bridge:
 
     def _hover_target(self, now):
         """Return the level attitude target at the hover estimate (while LAND is asked)."""
-        level = self._cos_tilt() if self._target_boost() else 1.0
         return target.angle_target(self.adapter.hover_roll, self.adapter.hover_pitch,
-                                   self._yaw0 or 0.0, self.hover.hover(now) * level)
+                                   self.plane_heading, self.hover.hover(now))
 
     def _send_target(self, value, reason):
         self.link.send(mavlink.MAVLink_set_attitude_target_message(

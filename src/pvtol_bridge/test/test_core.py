@@ -407,7 +407,7 @@ def test_a_probe_input_replaces_the_pitch_stick_and_ends_with_a_failsafe():
     bridge.tick(1.0)
     frame = link.of('RC_CHANNELS_OVERRIDE')[-1]
     assert frame.chan2_raw == 1500 + 20 + 38           # 0.1 of 380 us beyond the dead zone
-    for bad in (math.nan, math.inf, 1e300 * 1e10, '0.1'):
+    for bad in (math.nan, math.inf, 1e300 * 1e10, '0.1', True):
         assert not bridge.set_probe_input(ProbeInput(pitch_stick=bad))
         assert not bridge.set_probe_input(ProbeInput(thrust_scale=bad))
     assert bridge.probe_input.pitch_stick == 0.1         # the good one stays

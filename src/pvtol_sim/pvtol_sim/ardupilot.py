@@ -351,24 +351,16 @@ class ArduCopter:
             self.refused_targets += 1
             return False
         rate_bits = type_mask & 0b111
-        if type_mask & 0b1000000 or (rate_bits not in (0, 0b111)) or not all(
-                math.isfinite(v) for v in (*q, *rates, thrust)):
-            self.guided = GuidedTarget(self.time)     # mode_guided.init(true)
+        attitude_ignored = bool(type_mask & 0b10000000)
+        if (type_mask & 0b1000000 or rate_bits not in (0, 0b111)
+                or (attitude_ignored and rate_bits)
+                or not all(math.isfinite(v) for v in (*q, *rates, thrust))
+                or not (attitude_ignored or quaternion_is_unit(q))):
+            self.guided = GuidedTarget(self.time)     # mode_guided.init(true): level, climb 0
             self.refused_targets += 1
             return False
         g = GuidedTarget(self.time)
-        if type_mask & 0b10000000:
-            if rate_bits:
-                self.guided = GuidedTarget(self.time)
-                self.refused_targets += 1
-                return False
-            g.angles = None
-        else:
-            if not quaternion_is_unit(q):
-                self.guided = GuidedTarget(self.time)
-                self.refused_targets += 1
-                return False
-            g.angles = quaternion_roll_pitch(q)
+        g.angles = None if attitude_ignored else quaternion_roll_pitch(q)
         if rate_bits == 0:
             g.rates = (rates[0], rates[1])
         if p.guid_options & THRUST_AS_THRUST:

@@ -331,15 +331,20 @@ class Vehicle:
     # ------------------------------------------------------------- RC input
 
     def rc(self, channel, now):
-        """Return the override PWM of ``channel`` in force at ``now``, or None."""
+        """Return the PWM of ``channel`` in force at ``now``: override, receiver, or None."""
+        pwm = self._override_in_force(channel, now)
+        return self._receiver(channel) if pwm is None else pwm
+
+    def _override_in_force(self, channel, now):
+        """Return the override PWM of ``channel`` not yet expired (RC_OVERRIDE_TIME), or None."""
         self._apply_pending(now)
         entry = self._overrides.get(channel)
         timeout = self.config.rc_override_time
         if entry is None or timeout == 0.0:
-            return self._receiver(channel)
+            return None
         pwm, t = entry
         if timeout > 0.0 and now - t >= timeout:
-            return self._receiver(channel)
+            return None
         return pwm
 
     def _receiver(self, channel):
@@ -540,12 +545,10 @@ class Vehicle:
         """Return (roll, pitch, throttle) PWM in force, handling the radio failsafe."""
         throttle = self.rc(self.THROTTLE, now)
         copter = self.copter
-        entry = self._overrides.get(self.THROTTLE)
-        timeout = self.config.rc_override_time
-        live = (entry is not None and timeout != 0.0
-                and (timeout < 0.0 or now - entry[1] < timeout))
-        if self._override_live and not live and entry is not None:
-            self._event(now, 'override_expired', f'RC_OVERRIDE_TIME {timeout:g} s')
+        live = self._override_in_force(self.THROTTLE, now) is not None
+        if self._override_live and not live and self.THROTTLE in self._overrides:
+            self._event(now, 'override_expired',
+                        f'RC_OVERRIDE_TIME {self.config.rc_override_time:g} s')
         self._override_live = live
         if self.px4:             # no RC ever: PX4 has no RC loss to act on; offboard loss
             if copter.mode == GUIDED_NOGPS and copter.armed and not self._stream_alive(now):

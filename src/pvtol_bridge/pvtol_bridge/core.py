@@ -690,9 +690,7 @@ class Bridge:
         if self.param_error:
             return self.param_error
         if not self.params_ready:
-            missing = [n for n in self._params_wanted if n not in self.params_read]
-            return (f'autopilot parameters not read yet ({len(missing)} missing: '
-                    f'{", ".join(missing[:4])}{"..." if len(missing) > 4 else ""})')
+            return f'autopilot parameters not read yet ({self._params_missing()})'
         name = mode_name(self.config.profile, self.custom_mode)
         if self.config.attitude_target:
             return self._target_refusal(name)
@@ -705,6 +703,11 @@ class Bridge:
             return (f'pitch_mapping {wanted} does not fit {name}, where the stick is '
                     f'{"a lean angle" if meaning == ANGLE else "a body rate"}')
         return ''
+
+    def _params_missing(self):
+        missing = [n for n in self._params_wanted if n not in self.params_read]
+        return (f'{len(missing)} missing: {", ".join(missing[:4])}'
+                f'{"..." if len(missing) > 4 else ""}')
 
     def _target_refusal(self, name):
         cfg = self.config
@@ -768,9 +771,14 @@ class Bridge:
                 return False, 'refused: disable first (arming needs the throttle at minimum)'
             if self.armed:
                 return True, 'already armed'
+            if self.param_error:
+                return False, f'refused: {self.param_error}'
             self._arm = (True, now, None)
             self._arm_first_frame = None
             self.state = 'arming'
+            if not self.params_ready:
+                return True, (f'arming: waiting for the autopilot parameters '
+                              f'({self._params_missing()}), then throttle at minimum')
             return True, 'arming: throttle held at minimum, waiting for the heartbeat'
         if self.enabled:
             self._failsafe('disarm requested', now)
@@ -954,6 +962,16 @@ class Bridge:
             self._arm = None
             if want:
                 self.state = 'holding'
+            return
+        if want and not self.params_ready:
+            # The throttle minimum is the autopilot's RCn_MIN: nothing goes out before it
+            # is read, and arm_timeout counts from then.
+            if self.param_error:
+                self._arm = None
+                self.failsafe = f'arm not sent: {self.param_error}'
+                self.state = 'idle'
+            else:
+                self._arm = (want, now, last)
             return
         if now - started > self.config.arm_timeout:
             self._arm = None
@@ -1153,6 +1171,8 @@ class Bridge:
             if not up:
                 self._failsafe('link lost while armed and holding', now)
                 return self._output(now, up)
+            if state == 'arming' and not self.params_ready:
+                return Sent('none', (), 'arming: waiting for the autopilot parameters')
             if state == 'arming' and self._arm_first_frame is None:
                 self._arm_first_frame = now
             return self._send_sticks(rc_mapping.Sticks(0.0, 0.0, 0.0),

@@ -361,13 +361,8 @@ def test_enable_waits_for_the_autopilots_parameters_and_then_uses_them():
     bridge.set_command(0.0, G, 0.0)
     ok, why = bridge.request_enable(True, 0.0)
     assert not ok and 'parameters not read' in why
-    answers = {'MOT_THST_HOVER': 0.39, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0,
-               'ACRO_RP_RATE': 360.0, 'ACRO_RP_EXPO': 0.3, 'ACRO_BAL_PITCH': 1.0,
-               'ACRO_TRAINER': 2.0, 'ACRO_THR_MID': 0.0}
-    for n in (1, 2, 3):
-        answers.update({f'RC{n}_MIN': 1000.0, f'RC{n}_TRIM': 1500.0, f'RC{n}_MAX': 2000.0,
-                        f'RC{n}_DZ': 30.0 if n == 3 else 20.0, f'RC{n}_REVERSED': 0.0})
-    link.inbox = [(param_value(k, v), None) for k, v in answers.items()] + telemetry(0.1)
+    link.inbox = [(param_value(k, v), None) for k, v in ardupilot_answers().items()] \
+        + telemetry(0.1)
     bridge.poll(0.1)
     bridge.tick(0.1)
     assert bridge.params_ready
@@ -483,6 +478,57 @@ def test_arm_goes_out_only_after_throttle_min_frames_however_late_the_first_tick
     first_arm = link.sent.index(arms[0])
     frames = [m for m in link.sent[:first_arm] if m.get_type() == 'RC_CHANNELS_OVERRIDE']
     assert len(frames) == 4 and {f.chan3_raw for f in frames} == {1100}   # 0.2 s of them
+
+
+def ardupilot_answers(rc_min=1000.0):
+    """Return the PARAM_VALUEs of an ArduCopter whose RCn_MIN is ``rc_min`` (SITL's 1000)."""
+    answers = {'MOT_THST_HOVER': 0.39, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0,
+               'ACRO_RP_RATE': 360.0, 'ACRO_RP_EXPO': 0.3, 'ACRO_BAL_PITCH': 1.0,
+               'ACRO_TRAINER': 2.0, 'ACRO_THR_MID': 0.0}
+    for n in (1, 2, 3):
+        answers.update({f'RC{n}_MIN': rc_min, f'RC{n}_TRIM': 1500.0, f'RC{n}_MAX': 2000.0,
+                        f'RC{n}_DZ': 30.0 if n == 3 else 20.0, f'RC{n}_REVERSED': 0.0})
+    return answers
+
+
+def test_arming_waits_for_the_autopilots_throttle_minimum():
+    # An arm before RC3_MIN is read must not send the configured throttle_min (1100): a
+    # vehicle whose minimum is 1000 refuses that arm ("throttle too high").
+    bridge, link = make(autopilot_params='read', param_timeout=5.0)
+    link.inbox = [(heartbeat(), None)]
+    bridge.poll(0.0)
+    ok, why = bridge.request_arm(True, 0.0)
+    assert ok and 'waiting for the autopilot parameters' in why
+    for i in range(1, 41):                  # 2 s: longer than ARM_SETTLE and one retry
+        bridge.tick(0.05 * i)
+    assert link.of('RC_CHANNELS_OVERRIDE') == []
+    assert all(m.command != 400 for m in link.of('COMMAND_LONG'))
+    assert bridge.state == 'arming'
+    link.inbox = [(param_value(k, v), None) for k, v in ardupilot_answers().items()]
+    bridge.poll(2.05)
+    for i in range(41, 61):                 # arm_timeout counts from the parameters
+        bridge.tick(0.05 * i)
+    arms = [m for m in link.of('COMMAND_LONG') if m.command == 400]
+    assert arms, 'no ARM after the parameters arrived'
+    first_arm = link.sent.index(arms[0])
+    frames = [m for m in link.sent[:first_arm] if m.get_type() == 'RC_CHANNELS_OVERRIDE']
+    assert len(frames) >= 4 and {f.chan3_raw for f in frames} == {1000}
+
+
+def test_arming_is_refused_with_the_reason_when_the_parameters_never_came():
+    bridge, link = make(autopilot_params='read', param_timeout=1.0)
+    link.inbox = [(heartbeat(), None)]
+    bridge.poll(0.0)
+    assert bridge.request_arm(True, 0.0)[0]
+    for i in range(1, 30):
+        link.inbox = [(heartbeat(), None)]
+        bridge.poll(0.05 * i)
+        bridge.tick(0.05 * i)
+    assert bridge.state == 'idle' and 'MOT_THST_HOVER' in bridge.failsafe
+    assert link.of('RC_CHANNELS_OVERRIDE') == []
+    assert all(m.command != 400 for m in link.of('COMMAND_LONG'))
+    ok, why = bridge.request_arm(True, 1.5)
+    assert not ok and 'did not send' in why
 
 
 def test_arming_is_refused_while_enabled_and_enable_needs_arming():

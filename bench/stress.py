@@ -78,10 +78,10 @@ import numpy as np
 
 os.environ.setdefault('MAVLINK20', '1')
 
-from pvtol_bridge import core  # noqa: E402, I100
-from pvtol_bridge.core import Bridge, configs_from_params  # noqa: E402
+from pvtol_bridge.core import Bridge, configs_from_params, ProbeInput  # noqa: E402, I100
 from pvtol_bridge.link import MavlinkLink  # noqa: E402
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME as BRIDGE_NODE  # noqa: E402
+from pvtol_bridge.rc_override import EXT_IGNORE, EXT_RELEASE, IGNORE, RELEASE  # noqa: E402
 from pvtol_control.nodes.params import CONTROLLER_PARAMS  # noqa: E402
 from pvtol_control.nodes.params import NODE_NAME as CONTROLLER_NODE  # noqa: E402
 from pvtol_control.nodes.params import SIM_NODE_NAME, SIM_PARAMS  # noqa: E402
@@ -520,8 +520,8 @@ def check_sent(tally, under, now):
                     tally.nonfinite += 1
                     tally.violate('non-integer PWM', values)
                     continue
-                if v in ((core.IGNORE, core.RELEASE) if i <= 8
-                         else (core.EXT_IGNORE, core.EXT_RELEASE, core.IGNORE)):
+                if v in ((IGNORE, RELEASE) if i <= 8
+                         else (EXT_IGNORE, EXT_RELEASE, IGNORE)):
                     continue
                 ch = channels.get(i)
                 if ch is None or not ch.low <= v <= ch.high:
@@ -533,7 +533,7 @@ def check_sent(tally, under, now):
             if driven:
                 tally.commands += 1
             thr = values[m.throttle.number - 1]
-            under.last_throttle = thr if thr not in (core.IGNORE, core.RELEASE) else None
+            under.last_throttle = thr if thr not in (IGNORE, RELEASE) else None
         elif kind == 'MANUAL_CONTROL':
             tally.commands += 1
             x, y, z = msg.x, msg.y, msg.z
@@ -626,7 +626,7 @@ def fuzz_bridge(n, seed):
                                                          'GUIDED', 'x' * 100)), now)
                 else:
                     ok, why = True, ''
-                    b.set_probe_input(rng.choice((None, core.ProbeInput(
+                    b.set_probe_input(rng.choice((None, ProbeInput(
                         h.value(0.1, 0.6), h.value(1.0, 0.6)))))
                 if not ok:
                     tally.refuse(why)

@@ -42,11 +42,27 @@ accepted and stopping it for COM_OF_LOSS_T (1 s) triggers PX4's offboard-loss ac
 its ``thrust`` is the normalized collective thrust in [0, 1], with no angle boost.
 
 Frames: the quaternion rotates FRD body to NED (MAVLink), built from Euler angles in
-the order yaw, pitch, roll as ArduPilot's ``Quaternion::from_euler``.  Pure.
+the order yaw, pitch, roll as ArduPilot's ``Quaternion::from_euler``.
+
+The command path (``AttitudeTargetPath``): enable hands the sticks back, asks for
+GUIDED_NOGPS (PX4: streams ``offboard_lead`` first, then asks for OFFBOARD) every
+0.5 s until the heartbeat shows it, and streams SET_ATTITUDE_TARGET each tick:
+``angle`` (the default) an attitude quaternion through the ``angle`` model, ``rate``
+body rates through the ``rate`` model without the trainer.  It is refused, with the
+reason, unless GUID_OPTIONS (read from the autopilot) has bit 3 and the vehicle is in
+a mode a pilot flies.  Not in the mode within ``mode_timeout``: the failsafe.  The
+failsafe's LAND holds level at the hover estimate; release stops the stream and asks
+for the mode of before enable (not after the pilot's own switch).  Pure but for the
+``sender``'s link.
 """
 
 import math
 from typing import NamedTuple
+
+from pvtol_bridge import modes
+from pvtol_bridge.attitude import ANGLE
+from pvtol_bridge.interface import CommandPath
+from pvtol_bridge.sender import mavlink, Sent
 
 RATES_IGNORE = 0b0000111      #: body roll, pitch and yaw rates ignored
 THROTTLE_IGNORE = 0b1000000   #: bit 6
@@ -128,3 +144,117 @@ def guid_options_refusal(value):
                 'As Thrust") is off, so ArduCopter would read the thrust as a climb rate; '
                 f'set GUID_OPTIONS to {int(value) | 8 if math.isfinite(value) else 8}')
     return ''
+
+
+#: Modes enable may switch from to the attitude-target mode (a pilot's, or it already).
+TARGET_FROM = {'ardupilot': (0, 1, 2, 4, GUIDED_NOGPS),
+               'px4': tuple(m << 16 for m in (1, 2, 3, 5, 7)) + (PX4_OFFBOARD,)}
+
+
+def target_mode(profile):
+    """Return the custom mode SET_ATTITUDE_TARGET is flown in: GUIDED_NOGPS or OFFBOARD."""
+    return PX4_OFFBOARD if profile == 'px4' else GUIDED_NOGPS
+
+
+class AttitudeTargetPath(CommandPath):
+    """SET_ATTITUDE_TARGET in GUIDED_NOGPS or OFFBOARD (see the module docstring)."""
+
+    kind = 'target'
+
+    def __init__(self, profile, sender, vehicle, rate_hz, mode_timeout, offboard_lead):
+        super().__init__(profile, sender, vehicle, rate_hz)
+        self.mode_timeout = mode_timeout
+        self.offboard_lead = offboard_lead
+        self._mode_asked = None        #: when the mode was last requested
+        self._release_mode = None      #: the mode release asks for (the pilot's of before)
+
+    def refusal(self, custom_mode, read):
+        """Enable needs a pilot's mode to switch from and, on ArduCopter, GUID_OPTIONS bit 3."""
+        if custom_mode not in TARGET_FROM[self.profile]:
+            allowed = ', '.join(modes.mode_name(self.profile, m)
+                                for m in TARGET_FROM[self.profile])
+            return (f'flight mode {modes.mode_name(self.profile, custom_mode)}: '
+                    'attitude_target switches to '
+                    f'{modes.mode_name(self.profile, target_mode(self.profile))} only from '
+                    f'{allowed}')
+        if self.profile == 'ardupilot':
+            return guid_options_refusal(read.get('GUID_OPTIONS'))
+        return ''
+
+    def start(self, now, custom_mode, read):
+        """Drive in GUIDED_NOGPS / OFFBOARD: a quaternion (``angle``) or body rates."""
+        wanted = self.vehicle.config.pitch_mapping
+        self.drive_mode = target_mode(self.profile)
+        self._mode_asked = None
+        self._release_mode = None
+        return ANGLE if wanted == 'auto' else wanted
+
+    def enabled(self, custom_mode, hover):
+        """Return 'enabled: SET_ATTITUDE_TARGET with ..., <mode> requested from ...'."""
+        mapping = self.vehicle.mapping
+        kind = 'an attitude quaternion' if mapping == ANGLE else 'body rates'
+        return (f'enabled: SET_ATTITUDE_TARGET with {kind} ({mapping} model), '
+                f'{modes.mode_name(self.profile, self.drive_mode)} requested from '
+                f'{modes.mode_name(self.profile, custom_mode)}, {hover}')
+
+    def ask_mode(self, now, waited, statustext):
+        """Ask for the mode every 0.5 s (PX4: once the stream has run ``offboard_lead``)."""
+        if waited > self.mode_timeout:
+            return (f'{modes.mode_name(self.profile, self.drive_mode)} not entered within '
+                    f'{self.mode_timeout:g} s of enable ({statustext or "no status text"})')
+        if self.profile == 'px4' and waited < self.offboard_lead:
+            return ''       # PX4 takes OFFBOARD only once the setpoint stream runs
+        if self._mode_asked is None or now - self._mode_asked >= 0.5:
+            self.sender.set_mode(self.drive_mode)
+            self._mode_asked = now
+        return ''
+
+    def boost(self):
+        """Whether the autopilot boosts a target's thrust (ArduCopter: ATC_ANGLE_BOOST)."""
+        return self.profile == 'ardupilot' and self.vehicle.config.angle_boost
+
+    def drive(self, now, u1, u2, reason):
+        """
+        Send the adapter's setpoints for u1, u2 as one SET_ATTITUDE_TARGET.
+
+        ``angle``: the attitude (roll of the out-of-plane hold, pitch of the loop
+        inversion, yaw held at enable) as a quaternion; ``rate``: the body rates that
+        the rate model gives, roll and yaw steered back to their targets.
+        """
+        vehicle = self.vehicle
+        roll, pitch, out = vehicle.setpoints(now, self.dt, u1, u2, self.boost())
+        tel = vehicle.telemetry
+        if vehicle.mapping == ANGLE:
+            value = angle_target(roll, pitch, tel.yaw0, out)
+        else:
+            value = rate_target(roll, pitch, yaw_hold_rate(tel.attitude.yaw, tel.yaw0), out)
+        return self.send(now, value, reason)
+
+    def hold_level(self, now):
+        """Send level at the hover estimate (the calibrated trim, the held heading)."""
+        cfg = self.vehicle.config
+        value = angle_target(cfg.hover_roll, cfg.hover_pitch, self.vehicle.telemetry.heading,
+                             self.vehicle.hover_output(now))
+        return self.send(now, value, 'landing: LAND requested, level at hover')
+
+    def send(self, now, value, reason):
+        """Send one SET_ATTITUDE_TARGET stamped with our time [ms]; return the Sent."""
+        system, component = self.sender.target
+        self.sender.send(mavlink.MAVLink_set_attitude_target_message(
+            int(max(0.0, now) * 1000.0) & 0xFFFFFFFF, system, component,
+            value.type_mask, value.q, value.body_roll_rate, value.body_pitch_rate,
+            value.body_yaw_rate, value.thrust))
+        return Sent('target', (value.type_mask, *value.q, *value[2:]), reason)
+
+    def begin_release(self, mode_back):
+        """Release asks for ``mode_back`` (the pilot's mode of before enable) if given."""
+        self._release_mode = mode_back if mode_back != self.drive_mode else None
+
+    def release(self, custom_mode):
+        """Stop the stream; ask for the mode of before until the heartbeat shows it."""
+        if self._release_mode is None or custom_mode == self._release_mode:
+            self._release_mode = None
+            return Sent('none', (), 'released (SET_ATTITUDE_TARGET stopped)')
+        self.sender.set_mode(self._release_mode)
+        return Sent('mode', (self._release_mode,), 'released: '
+                    f'{modes.mode_name(self.profile, self._release_mode)} requested')

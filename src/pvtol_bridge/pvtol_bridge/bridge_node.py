@@ -33,9 +33,10 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PoseStamped
-from pvtol_bridge.core import Bridge, configs_from_params, PoseSample
+from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
+from pvtol_bridge.telemetry import PoseSample
 from pvtol_control.core import frames
 from pvtol_control.nodes.paramspec import ParamError
 from pvtol_control.nodes.rosnode import changes, declare, publisher, result, spin

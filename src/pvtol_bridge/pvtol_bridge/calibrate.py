@@ -48,9 +48,10 @@ import sys
 
 from pvtol_bridge import fit
 from pvtol_bridge.attitude import ANGLE, probe_stick, RATE
-from pvtol_bridge.core import Bridge, configs_from_params, mode_name, ProbeInput, stick_meaning
+from pvtol_bridge.core import Bridge, configs_from_params, ProbeInput
 from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
+from pvtol_bridge.modes import mode_name, stick_meaning
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
 from pvtol_control.core.controller import Controller, ControllerConfig
 from pvtol_control.nodes.paramspec import load_params_file, ParamError, validate
@@ -267,7 +268,7 @@ class Calibration:
     def pitch_tests(self, meaning):
         """Pitch doublets (STABILIZE) or pulses (ACRO), each followed by a recovery."""
         bridge, args = self.bridge, self.args
-        model = bridge.adapter.model(meaning)
+        model = bridge.adapter.config.model(meaning)
         trim = bridge.attitude.pitch
         value = {'now': 0.0}
 

@@ -28,7 +28,7 @@ its parameters, the flight mode, and the arming.
 import math
 import time
 
-from pvtol_bridge.core import ImuSample
+from pvtol_bridge.telemetry import ImuSample
 from pvtol_control.nodes.params import CONTROLLER_PARAMS
 from pvtol_control.nodes.paramspec import defaults
 

@@ -21,9 +21,9 @@ Time is an argument, so none of these tests sleeps.
 import math
 import os
 
-from pvtol_bridge import core
 from pvtol_bridge.core import Bridge, configs_from_params, ProbeInput
 from pvtol_bridge.link import LinkError, load_signing_key
+from pvtol_bridge.rc_override import release_frame
 from pvtol_control.nodes.paramspec import ParamError
 import pytest
 
@@ -594,7 +594,7 @@ def test_parameters_are_validated_with_reasons():
         configs_from_params({'pitch_trim': 2000})
     with pytest.raises(ParamError, match='ANGLE_MAX'):
         configs_from_params({'pitch_limit': 0.6, 'angle_max': 0.5})
-    assert core.release_frame((3, 12))[2] == 0 and core.release_frame((3, 12))[11] == 65534
+    assert release_frame((3, 12))[2] == 0 and release_frame((3, 12))[11] == 65534
 
 
 def test_signing_key_from_file_or_environment(tmp_path):

@@ -1,0 +1,248 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The vehicle adapter: what makes a real autopilot present the paper's model (2).
+
+The controller stays the paper's and assumes u1 = thrust / weight and u2 = the pitch
+angular acceleration.  One ``VehicleAdapter`` holds the pieces that make that true on
+a real vehicle, each its own pure module:
+
+- ``telemetry``: the plane's pose and imu from ATTITUDE and LOCAL_POSITION_NED, with
+  the trim and the drag model (2) has no term for;
+- ``hover``: the hover-thrust estimate, so u1 = 1 means hover;
+- ``attitude``: the attitude-loop inversion, so the pitch acceleration follows u2;
+- ``crossaxis``: the out-of-plane hold (outside the paper).
+
+It turns one command (u1, u2) into what the autopilot is asked, in the autopilot's
+terms: sticks (``sticks``: throttle through the autopilot's curve, pitch and roll)
+for the RC override and MANUAL_CONTROL paths, or setpoints (``setpoints``: roll and
+pitch angles or rates, throttle output) for attitude targets.  How that reaches the
+autopilot is the command path's (``rc_override``, ``manual_control``,
+``attitude_target``).  Pure: time is an argument.
+"""
+
+from dataclasses import dataclass, replace
+import math
+
+from pvtol_bridge import rc_mapping
+from pvtol_bridge.attitude import ANGLE, AxisModel, bounded, DIRECT, hold_stick, hold_target
+from pvtol_bridge.attitude import PitchAdapter, RATE
+from pvtol_bridge.crossaxis import CrossAxisConfig, CrossAxisHold
+from pvtol_bridge.hover import HoverConfig, HoverEstimator
+from pvtol_bridge.telemetry import PlaneTelemetry
+
+
+@dataclass(frozen=True)
+class AdapterConfig:
+    """The vehicle adapter's settings: RC mapping, attitude models, hover, out-of-plane."""
+
+    mapping: rc_mapping.RcMapping
+    pitch_mapping: str
+    angle: AxisModel
+    rate: AxisModel
+    direct: AxisModel
+    angle_boost: bool
+    hover_pitch: float
+    hover_roll: float
+    horizontal_drag: float
+    hover: HoverConfig
+    cross: CrossAxisConfig
+
+    @classmethod
+    def from_params(cls, p):
+        """Build from validated bridge parameters; ValueError/ParamError says what is wrong."""
+        common = {'limit': p['pitch_limit'], 'sync_time': p['pitch_sync_time'],
+                  'angle_max': p['angle_max'], 'rate_max': p['rate_max'],
+                  'expo': p['rate_expo'], 'k_level': p['level_gain'],
+                  'accel_max': p['pitch_accel_max'], 'trim': p['hover_pitch']}
+        return cls(
+            rc_mapping.RcMapping.from_params(p), p['pitch_mapping'],
+            AxisModel(ANGLE, lead1=p['angle_lead1'], lead2=p['angle_lead2'], **common),
+            AxisModel(RATE, lead1=p['rate_lead'], lead2=0.0, **common),
+            AxisModel(DIRECT, **common),
+            p['angle_boost'], p['hover_pitch'], p['hover_roll'],
+            p['horizontal_drag'] if p['drag_compensation'] else 0.0,
+            HoverConfig(enabled=p['hover_estimation'], bound=p['hover_range'],
+                        search_start=p['hover_search_start'],
+                        search_rate=p['hover_search_rate'], drift=p['hover_drift'],
+                        thrust_delay=p['thrust_delay'], vertical_drag=p['vertical_drag'],
+                        drag_compensation=p['drag_compensation']),
+            CrossAxisConfig(enabled=p['out_of_plane_hold'], kp=p['out_of_plane_kp'],
+                            kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']))
+
+    def model(self, mapping):
+        """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
+        return {ANGLE: self.angle, RATE: self.rate, DIRECT: self.direct}[mapping]
+
+    def roll_model(self, mapping):
+        """Return the roll AxisModel of ``mapping``: the pitch's, the hover roll its trim."""
+        return replace(self.model(mapping), trim=self.hover_roll)
+
+
+def _clamp(value, low=-1.0, high=1.0):
+    return max(low, min(high, value))
+
+
+class VehicleAdapter:
+    """
+    The adapter's state while the bridge drives; see the module docstring.
+
+    ``no_trainer``: the setpoints go to a mode without ACRO's trainer (attitude
+    targets in GUIDED_NOGPS / OFFBOARD), so the ``rate`` model's levelling is 0.
+    """
+
+    def __init__(self, config, no_trainer=False):
+        self.config = config
+        self.no_trainer = no_trainer
+        self.telemetry = PlaneTelemetry(config.hover_pitch, config.horizontal_drag)
+        self.hover = HoverEstimator(config.hover, config.mapping.hover_throttle)
+        self.pitch = PitchAdapter(config.angle)
+        self.cross = CrossAxisHold(config.cross)
+        self.mapping = None         #: angle, rate or direct while driving
+        self.probe_input = None     #: a core.ProbeInput while ``calibrate`` flies a test
+
+    def configure(self, config):
+        """Take new settings (a parameter change, or the autopilot's values read)."""
+        self.config = config
+        self.telemetry.configure(config.hover_pitch, config.horizontal_drag)
+        self.hover.config = config.hover
+        self.cross.config = config.cross
+        if self.mapping is not None:
+            self.pitch.model = self.axis_model(self.mapping)
+
+    def axis_model(self, mapping, roll=False):
+        """Return the AxisModel of ``mapping`` (no trainer's levelling where there is none)."""
+        cfg = self.config
+        model = cfg.roll_model(mapping) if roll else cfg.model(mapping)
+        if self.no_trainer and mapping == RATE:
+            model = replace(model, k_level=0.0)
+        return model
+
+    # --------------------------------------------------------------- driving
+
+    def start(self, now, mapping, seed, on_ground):
+        """Start driving with ``mapping``: hold the heading, reset the references."""
+        tel = self.telemetry
+        tel.hold_heading()
+        self.mapping = mapping
+        self.pitch.model = self.axis_model(mapping)
+        self.pitch.reset(tel.plane_pitch(), tel.plane_pitch_rate())
+        self.cross.reset(tel.cross()[0])
+        pos = tel.position
+        self.hover.start(now, seed, on_ground, -pos.down, -pos.v_down)
+
+    def stop(self):
+        """Stop driving (a failsafe): the estimate stops, no probe input survives."""
+        self.hover.stop()
+        self.mapping = None
+        self.probe_input = None
+
+    def measure(self, now, pose):
+        """Let the hover estimate learn from a PoseSample taken while driving."""
+        tilt = math.acos(_clamp(self.telemetry.cos_tilt()))
+        self.hover.measure(now, pose.z, pose.vz, tilt)
+
+    def _cross_angle(self, airborne):
+        """Return the out-of-plane hold's roll [rad, autopilot sign], or None (off, ground)."""
+        y, vy = self.telemetry.cross()
+        if not airborne:
+            self.cross.reset(y)
+            return None
+        if not self.config.cross.enabled:
+            return None
+        return self.cross.step(y, vy)
+
+    def thrust_output(self, now, u1, boost):
+        """
+        Return the throttle output [0, 1] that gives the body thrust u1 of model (2).
+
+        u1 = 1 is the hover estimate's throttle (with the climb drag's term); ``boost``:
+        the autopilot divides the output by cos(tilt) itself, so it is multiplied here.
+        """
+        tel = self.telemetry
+        thrust = self.hover.thrust(now, u1, -tel.position.v_down)
+        test = self.probe_input
+        if test is not None and test.thrust_scale is not None:
+            thrust *= test.thrust_scale
+        cos_tilt = tel.cos_tilt()
+        out = thrust * self.hover.hover(now) * (cos_tilt if boost else 1.0)
+        out = min(max(out, 0.0), 1.0)
+        self.hover.command(now, out if boost else out * cos_tilt)
+        return out
+
+    def sticks(self, now, dt, u1, u2, curve, boost):
+        """
+        Return the rc_mapping.Sticks for u1, u2 held over the next ``dt`` s.
+
+        The pitch stick of the loop inversion (a step test's stick instead while
+        ``calibrate`` injects one; centred while the ground holds the vehicle), the
+        roll stick of the out-of-plane hold, the throttle stick through ``curve``.
+        """
+        tel = self.telemetry
+        airborne = self.hover.airborne
+        test = self.probe_input
+        if test is not None and test.pitch_stick is not None:
+            pitch = _clamp(test.pitch_stick)
+            self.pitch.reset(tel.plane_pitch(), tel.plane_pitch_rate())
+        elif airborne:
+            pitch = self.pitch.step(dt, u2, tel.plane_pitch(),
+                                    *tel.drag_offset(self.pitch.theta))
+        else:
+            pitch = self.pitch.hold(tel.plane_pitch(), tel.plane_pitch_rate())
+        angle = self._cross_angle(airborne)
+        roll = 0.0
+        if angle is not None and self.mapping != DIRECT:
+            roll = hold_stick(self.axis_model(self.mapping, roll=True), angle,
+                              tel.attitude.roll)
+        out = self.thrust_output(now, u1, boost)
+        return rc_mapping.Sticks(rc_mapping.throttle_for_output(curve, out), pitch,
+                                 _clamp(roll))
+
+    def setpoints(self, now, dt, u1, u2, boost):
+        """
+        Return (roll, pitch, throttle output) for u1, u2 held over the next ``dt`` s.
+
+        Angles [rad] (``angle``) or body rates [rad/s] (``rate``), autopilot sign,
+        each within what full stick would ask (``attitude.bounded``); level while the
+        ground holds the vehicle.
+        """
+        tel = self.telemetry
+        airborne = self.hover.airborne
+        if airborne:
+            pitch = self.pitch.target(dt, u2, tel.plane_pitch(),
+                                      *tel.drag_offset(self.pitch.theta))
+        else:
+            self.pitch.hold(tel.plane_pitch(), tel.plane_pitch_rate())
+            pitch = 0.0
+        angle = self._cross_angle(airborne)
+        roll_model = self.axis_model(self.mapping, roll=True)
+        roll = 0.0
+        if airborne:
+            roll = hold_target(roll_model, 0.0 if angle is None else angle,
+                               tel.attitude.roll)
+        out = self.thrust_output(now, u1, boost)
+        return bounded(roll_model, roll), bounded(self.pitch.model, pitch), out
+
+    def hover_output(self, now):
+        """Return the throttle output taken to hover now (the LAND hold's)."""
+        return self.hover.hover(now)
+
+    def status(self, now):
+        """Return the adapter's state for /diagnostics."""
+        status = {'pitch_reference': self.pitch.theta,
+                  'pitch_reference_limited': self.pitch.limited,
+                  'out_of_plane_roll': self.cross.angle}
+        status.update(self.hover.status(now))
+        return status

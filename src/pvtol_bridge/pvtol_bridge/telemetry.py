@@ -1,0 +1,210 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The telemetry side: ATTITUDE and LOCAL_POSITION_NED as the plane's pose and imu.
+
+The vehicle moves in the plane of the heading it had at enable (``heading``): x along
+it, z up (facts.md: x = N cos yaw0 + E sin yaw0, z = -D), y across it (the out-of-plane
+hold's, not the paper's).  The pitch the controller sees is the tilt of the thrust in
+the plane, ROS sign (nose down positive): the autopilot's pitch less ``trim``, the
+calibrated pitch it reports while its thrust points straight up.  Model (2) has no
+drag; the real vehicle needs more tilt to keep moving (x'' = g tan(tilt) -
+horizontal_drag vx), so with drag compensation the controller sees the tilt that gives
+the same acceleration without drag, atan(tan(tilt) - horizontal_drag vx / g), and the
+command paths add the difference back when they send the pitch (``drag_offset``).
+
+Each sample is stamped with the time the autopilot took it (its ``time_boot_ms`` on
+the caller's clock, ``timesync.BootClock``).  Pure: time is an argument.
+"""
+
+import math
+from typing import NamedTuple
+
+from pvtol_bridge.crossaxis import cross_plane
+from pvtol_bridge.hover import GRAVITY
+from pvtol_bridge.timesync import BootClock
+
+
+class PoseSample(NamedTuple):
+    """
+    A planar pose in ROS units: time [s], x, z [m], pitch [rad], vx, vz [m/s].
+
+    The time is when the autopilot took the sample, on the caller's clock (from its
+    ``time_boot_ms``, ``timesync.BootClock``), never later than its arrival.
+    """
+
+    t: float
+    x: float
+    z: float
+    pitch: float
+    vx: float
+    vz: float
+    y: float = 0.0      #: across the plane [m] (the out-of-plane hold's; not the paper's)
+
+
+class ImuSample(NamedTuple):
+    """A pitch measurement in ROS units: sample time [s], pitch [rad], pitch rate [rad/s]."""
+
+    t: float
+    pitch: float
+    pitch_rate: float
+
+
+class Attitude(NamedTuple):
+    """ATTITUDE as received (FRD, MAVLink signs) and its receive time."""
+
+    t: float
+    roll: float
+    pitch: float
+    yaw: float
+    roll_rate: float
+    pitch_rate: float
+
+
+class Position(NamedTuple):
+    """LOCAL_POSITION_NED as received and its receive time."""
+
+    t: float
+    north: float
+    east: float
+    down: float
+    v_north: float
+    v_east: float
+    v_down: float
+
+
+def plane_position(north, east, down, yaw0):
+    """Planar (x, z) [m] of a NED position, x along the held heading ``yaw0``."""
+    return north * math.cos(yaw0) + east * math.sin(yaw0), -down
+
+
+class PlaneTelemetry:
+    """The newest ATTITUDE and LOCAL_POSITION_NED, seen in the flight plane."""
+
+    def __init__(self, trim=0.0, horizontal_drag=0.0):
+        self.trim = trim                         #: hover_pitch [rad, MAVLink sign]
+        self.horizontal_drag = horizontal_drag   #: [1/s]; 0: no drag compensation
+        self.attitude = None                     #: the last Attitude
+        self.position = None                     #: the last Position
+        self.yaw0 = None                         #: the heading held since the first enable
+        self.boot_clock = BootClock()            #: the autopilot's time_boot_ms on our clock
+
+    def configure(self, trim, horizontal_drag):
+        """Take a new trim [rad] and drag [1/s] (calibration or parameter change)."""
+        self.trim, self.horizontal_drag = trim, horizontal_drag
+
+    # ---------------------------------------------------------------- input
+
+    def on_attitude(self, now, msg):
+        """Take an ATTITUDE received at ``now``; return its ImuSample (None if not finite)."""
+        values = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed)
+        if not all(map(math.isfinite, values)):
+            return None
+        self.attitude = Attitude(now, *values)
+        taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+        return ImuSample(taken, self.plane_pitch(), self.plane_pitch_rate())
+
+    def on_position(self, now, msg):
+        """Take a LOCAL_POSITION_NED received at ``now``; return its PoseSample or None."""
+        values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+        if self.attitude is None or not all(map(math.isfinite, values)):
+            return None
+        self.position = Position(now, *values)
+        yaw0 = self.heading
+        x, z = plane_position(msg.x, msg.y, msg.z, yaw0)
+        vx, vz = plane_position(msg.vx, msg.vy, msg.vz, yaw0)
+        taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+        return PoseSample(taken, x, z, self.plane_pitch(), vx, vz,
+                          cross_plane(msg.x, msg.y, yaw0))
+
+    def hold_heading(self):
+        """Fly the plane of the heading the vehicle has now (at enable)."""
+        self.yaw0 = self.attitude.yaw
+
+    def fresh(self, now, limit):
+        """Whether ATTITUDE and LOCAL_POSITION_NED are both younger than ``limit`` [s]."""
+        return (self.attitude is not None and self.position is not None
+                and now - self.attitude.t <= limit and now - self.position.t <= limit)
+
+    def age(self, now):
+        """Return the age [s] of the older of the two, inf before both arrived."""
+        if self.attitude is None or self.position is None:
+            return math.inf
+        return now - min(self.attitude.t, self.position.t)
+
+    # ---------------------------------------------------------------- views
+
+    @property
+    def heading(self):
+        """Return the heading [rad] the flight plane is held along (the yaw at enable)."""
+        if self.yaw0 is not None:
+            return self.yaw0
+        return self.attitude.yaw if self.attitude is not None else 0.0
+
+    def plane_pitch(self):
+        """
+        Return the pitch [rad, ROS] the controller sees: the tilt model (2) would need.
+
+        The autopilot's pitch less the trim is the tilt of the thrust in the plane;
+        with drag compensation the tilt that only holds the drag of the motion along
+        the plane is taken off (see the module docstring).
+        """
+        if self.attitude is None:
+            return 0.0
+        tilt = -(self.attitude.pitch - self.trim)
+        return tilt - self._drag_tilt(tilt)
+
+    def plane_pitch_rate(self):
+        """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the drag tilt's."""
+        if self.attitude is None:
+            return 0.0
+        rate = -self.attitude.pitch_rate
+        c = self.horizontal_drag
+        if not c:
+            return rate
+        # d/dt atan(c vx / g) ~ c x'' / g, and model (2) gives x'' = g tan(plane_pitch)
+        return rate - c * math.tan(max(-1.0, min(1.0, self.plane_pitch())))
+
+    def _drag_tilt(self, tilt):
+        """Return the part of ``tilt`` that only holds the drag of the motion in the plane."""
+        c = self.horizontal_drag
+        if not c or self.position is None:
+            return 0.0
+        p = self.position
+        yaw = self.heading
+        vx = p.v_north * math.cos(yaw) + p.v_east * math.sin(yaw)
+        vx = max(-5.0, min(5.0, vx))
+        return tilt - math.atan(math.tan(tilt) - c * vx / GRAVITY)
+
+    def drag_offset(self, reference):
+        """
+        Return (offset, offset rate) of the tilt that holds the drag, for the setpoint.
+
+        ``reference`` is the reference pitch [rad, ROS] the vehicle is steered to: the
+        offset's rate follows from model (2)'s x'' = g tan(reference).
+        """
+        tilt = -(self.attitude.pitch - self.trim)
+        return self._drag_tilt(tilt), self.horizontal_drag * math.tan(reference)
+
+    def cos_tilt(self):
+        """Return cos(pitch) cos(roll) of the last attitude (1 before any)."""
+        att = self.attitude
+        return math.cos(att.pitch) * math.cos(att.roll) if att is not None else 1.0
+
+    def cross(self):
+        """Return (y, vy): the position [m] and velocity [m/s] across the plane."""
+        p = self.position
+        yaw0 = self.heading
+        return cross_plane(p.north, p.east, yaw0), cross_plane(p.v_north, p.v_east, yaw0)

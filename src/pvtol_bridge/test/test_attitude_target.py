@@ -175,6 +175,14 @@ def test_the_rate_model_sends_body_rates_without_the_trainer():
     assert msg.body_yaw_rate == pytest.approx(-0.2, abs=1e-6)   # back to the enable yaw 0
 
 
+def test_a_parameter_change_in_flight_keeps_the_rate_model_without_the_trainer():
+    bridge, link = enabled(hover_estimation=False, pitch_mapping='rate')
+    step(bridge, link, 1.05, mode=20)
+    bridge.reconfigure(dict(bridge.values, rate_lead=0.08))
+    assert bridge.pitch.model.lead1 == 0.08
+    assert bridge.pitch.model.k_level == 0.0        # GUIDED has no ACRO trainer
+
+
 def test_stale_commands_ask_for_land_within_one_tick_and_hold_level():
     bridge, link = enabled()
     step(bridge, link, 1.05, mode=20)

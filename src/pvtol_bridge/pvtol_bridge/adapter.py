@@ -23,7 +23,9 @@ a real vehicle, each its own pure module:
   the trim and the drag model (2) has no term for;
 - ``hover``: the hover-thrust estimate, so u1 = 1 means hover;
 - ``attitude``: the attitude-loop inversion, so the pitch acceleration follows u2;
-- ``crossaxis``: the out-of-plane hold (outside the paper).
+- ``crossaxis``: the out-of-plane hold (outside the paper);
+- ``wind``: the steady horizontal force of the wind (and trim), cancelled with tilt
+  along the plane and across it (outside the paper).
 
 It turns one command (u1, u2) into what the autopilot is asked, in the autopilot's
 terms: sticks (``sticks``: throttle through the autopilot's curve, pitch and roll)
@@ -42,6 +44,7 @@ from pvtol_bridge.attitude import PitchAdapter, RATE
 from pvtol_bridge.crossaxis import CrossAxisConfig, CrossAxisHold
 from pvtol_bridge.hover import HoverConfig, HoverEstimator
 from pvtol_bridge.telemetry import PlaneTelemetry
+from pvtol_bridge.wind import WindConfig, WindEstimator
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,7 @@ class AdapterConfig:
     horizontal_drag: float
     hover: HoverConfig
     cross: CrossAxisConfig
+    wind: WindConfig
 
     @classmethod
     def from_params(cls, p):
@@ -67,20 +71,22 @@ class AdapterConfig:
                   'angle_max': p['angle_max'], 'rate_max': p['rate_max'],
                   'expo': p['rate_expo'], 'k_level': p['level_gain'],
                   'accel_max': p['pitch_accel_max'], 'trim': p['hover_pitch']}
+        drag = p['horizontal_drag'] if p['drag_compensation'] else 0.0
         return cls(
             rc_mapping.RcMapping.from_params(p), p['pitch_mapping'],
             AxisModel(ANGLE, lead1=p['angle_lead1'], lead2=p['angle_lead2'], **common),
             AxisModel(RATE, lead1=p['rate_lead'], lead2=0.0, **common),
             AxisModel(DIRECT, **common),
-            p['angle_boost'], p['hover_pitch'], p['hover_roll'],
-            p['horizontal_drag'] if p['drag_compensation'] else 0.0,
+            p['angle_boost'], p['hover_pitch'], p['hover_roll'], drag,
             HoverConfig(enabled=p['hover_estimation'], bound=p['hover_range'],
                         search_start=p['hover_search_start'],
                         search_rate=p['hover_search_rate'], drift=p['hover_drift'],
                         thrust_delay=p['thrust_delay'], vertical_drag=p['vertical_drag'],
                         drag_compensation=p['drag_compensation']),
             CrossAxisConfig(enabled=p['out_of_plane_hold'], kp=p['out_of_plane_kp'],
-                            kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']))
+                            kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']),
+            WindConfig(enabled=p['wind_estimation'], drag=drag, drift=p['wind_drift'],
+                       tilt_limit=p['wind_tilt_limit'] * p['angle_max']))
 
     def model(self, mapping):
         """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
@@ -110,6 +116,7 @@ class VehicleAdapter:
         self.hover = HoverEstimator(config.hover, config.mapping.hover_throttle)
         self.pitch = PitchAdapter(config.angle)
         self.cross = CrossAxisHold(config.cross)
+        self.wind = WindEstimator(config.wind)
         self.mapping = None         #: angle, rate or direct while driving
         self.probe_input = None     #: a core.ProbeInput while ``calibrate`` flies a test
 
@@ -119,6 +126,7 @@ class VehicleAdapter:
         self.telemetry.configure(config.hover_pitch, config.horizontal_drag)
         self.hover.config = config.hover
         self.cross.config = config.cross
+        self.wind.configure(config.wind)
         if self.mapping is not None:
             self.pitch.model = self.axis_model(self.mapping)
 
@@ -142,17 +150,32 @@ class VehicleAdapter:
         self.cross.reset(tel.cross()[0])
         pos = tel.position
         self.hover.start(now, seed, on_ground, -pos.down, -pos.v_down)
+        self.wind.start(now, tel.velocity(), self._tilts())
+        self._compensate()
 
     def stop(self):
-        """Stop driving (a failsafe): the estimate stops, no probe input survives."""
+        """Stop driving (a failsafe): the estimates stop, no probe input survives."""
         self.hover.stop()
+        self.wind.stop()
+        self._compensate()
         self.mapping = None
         self.probe_input = None
 
+    def _tilts(self):
+        tel = self.telemetry
+        return tel.tilt_along(), tel.tilt_across(self.config.hover_roll)
+
+    def _compensate(self):
+        """Hand the wind's force the bounded tilt cancels to the telemetry."""
+        self.telemetry.force = (self.wind.compensated(0), self.wind.compensated(1))
+
     def measure(self, now, pose):
-        """Let the hover estimate learn from a PoseSample taken while driving."""
-        tilt = math.acos(_clamp(self.telemetry.cos_tilt()))
+        """Let the hover and wind estimates learn from a PoseSample taken while driving."""
+        tel = self.telemetry
+        tilt = math.acos(_clamp(tel.cos_tilt()))
         self.hover.measure(now, pose.z, pose.vz, tilt)
+        self.wind.measure(now, tel.velocity(), self._tilts(), learn=self.hover.airborne)
+        self._compensate()
 
     def _cross_angle(self, airborne):
         """Return the out-of-plane hold's roll [rad, autopilot sign], or None (off, ground)."""
@@ -162,7 +185,8 @@ class VehicleAdapter:
             return None
         if not self.config.cross.enabled:
             return None
-        return self.cross.step(y, vy)
+        hold = self.cross.step(y, vy)
+        return math.atan(math.tan(hold) + math.tan(self.wind.tilt(1)))
 
     def thrust_output(self, now, u1, boost):
         """
@@ -198,7 +222,7 @@ class VehicleAdapter:
             self.pitch.reset(tel.plane_pitch(), tel.plane_pitch_rate())
         elif airborne:
             pitch = self.pitch.step(dt, u2, tel.plane_pitch(),
-                                    *tel.drag_offset(self.pitch.theta))
+                                    *tel.tilt_offset(self.pitch.theta))
         else:
             pitch = self.pitch.hold(tel.plane_pitch(), tel.plane_pitch_rate())
         angle = self._cross_angle(airborne)
@@ -222,7 +246,7 @@ class VehicleAdapter:
         airborne = self.hover.airborne
         if airborne:
             pitch = self.pitch.target(dt, u2, tel.plane_pitch(),
-                                      *tel.drag_offset(self.pitch.theta))
+                                      *tel.tilt_offset(self.pitch.theta))
         else:
             self.pitch.hold(tel.plane_pitch(), tel.plane_pitch_rate())
             pitch = 0.0
@@ -245,4 +269,5 @@ class VehicleAdapter:
                   'pitch_reference_limited': self.pitch.limited,
                   'out_of_plane_roll': self.cross.angle}
         status.update(self.hover.status(now))
+        status.update(self.wind.status())
         return status

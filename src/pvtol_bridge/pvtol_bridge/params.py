@@ -15,7 +15,7 @@
 """
 The bridge's parameters: defaults, ranges and meaning, in one place.
 
-Four groups:
+Five groups:
 
 - ``RC_MAPPING_PARAMS``: the autopilot's RC setup and throttle curve (``rc_mapping``).
   Defaults are ArduCopter's firmware defaults (RCn_MIN 1100, TRIM 1500, MAX 1900, dead
@@ -26,6 +26,7 @@ Four groups:
   means in the flight mode, and the calibrated lead of the autopilot's loop.
 - ``HOVER_PARAMS``: the hover-thrust estimate (``hover``).
 - ``CROSS_AXIS_PARAMS``: the out-of-plane hold (``crossaxis``), outside the paper.
+- ``WIND_PARAMS``: the wind estimate (``wind``), outside the paper.
 
 Safety-relevant defaults: ``failsafe_action`` is ``land``.  When overrides stop,
 ArduPilot holds the last values for RC_OVERRIDE_TIME and then hands the channels back
@@ -151,6 +152,20 @@ CROSS_AXIS_PARAMS = (
               math.radians(20.0)),
 )
 
+WIND_PARAMS = (
+    ParamSpec('wind_estimation', True,
+              'estimate the steady horizontal force along and across the plane (wind on '
+              'the drag, trim) and cancel it with tilt, so the controller sees model (2) in '
+              'still air (off: the paper, which has no wind)'),
+    ParamSpec('wind_tilt_limit', 0.5,
+              'the compensating tilt stays within this fraction of angle_max (ANGLE_MAX); '
+              'beyond it /diagnostics warns that the wind is more than the bridge can hold',
+              0.05, 0.9),
+    ParamSpec('wind_drift', 0.1,
+              'random walk of the estimated force: how fast it follows a gust '
+              '[m/s^2/sqrt(s)]', 0.005, 2.0),
+)
+
 BRIDGE_PARAMS = (
     ParamSpec('url', 'udpin:127.0.0.1:14550',
               'pymavlink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a '
@@ -212,4 +227,4 @@ BRIDGE_PARAMS = (
     ParamSpec('signing_key_env', '',
               'name of an environment variable holding the signing key; empty: off',
               read_only=True),
-) + RC_MAPPING_PARAMS + ATTITUDE_PARAMS + HOVER_PARAMS + CROSS_AXIS_PARAMS
+) + RC_MAPPING_PARAMS + ATTITUDE_PARAMS + HOVER_PARAMS + CROSS_AXIS_PARAMS + WIND_PARAMS

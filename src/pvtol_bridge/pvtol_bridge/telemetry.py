@@ -21,9 +21,12 @@ hold's, not the paper's).  The pitch the controller sees is the tilt of the thru
 the plane, ROS sign (nose down positive): the autopilot's pitch less ``trim``, the
 calibrated pitch it reports while its thrust points straight up.  Model (2) has no
 drag; the real vehicle needs more tilt to keep moving (x'' = g tan(tilt) -
-horizontal_drag vx), so with drag compensation the controller sees the tilt that gives
-the same acceleration without drag, atan(tan(tilt) - horizontal_drag vx / g), and the
-command paths add the difference back when they send the pitch (``drag_offset``).
+horizontal_drag vx + f, f the steady force of the wind ``wind`` estimates), so with
+drag compensation the controller sees the tilt that gives the same acceleration
+without drag and wind, atan(tan(tilt) - (horizontal_drag vx - f) / g), and the
+command paths add the difference back when they send the pitch (``tilt_offset``).
+``force`` holds the part of f (along, across) the bridge cancels (0 while it does
+not drive).
 
 Each sample is stamped with the time the autopilot took it (its ``time_boot_ms`` on
 the caller's clock, ``timesync.BootClock``).  Pure: time is an argument.
@@ -100,6 +103,7 @@ class PlaneTelemetry:
         self.position = None                     #: the last Position
         self.yaw0 = None                         #: the heading held since the first enable
         self.boot_clock = BootClock()            #: the autopilot's time_boot_ms on our clock
+        self.force = (0.0, 0.0)                  #: the wind's force cancelled [m/s^2]
 
     def configure(self, trim, horizontal_drag):
         """Take a new trim [rad] and drag [1/s] (calibration or parameter change)."""
@@ -159,12 +163,12 @@ class PlaneTelemetry:
 
         The autopilot's pitch less the trim is the tilt of the thrust in the plane;
         with drag compensation the tilt that only holds the drag of the motion along
-        the plane is taken off (see the module docstring).
+        the plane and the wind's force is taken off (see the module docstring).
         """
         if self.attitude is None:
             return 0.0
-        tilt = -(self.attitude.pitch - self.trim)
-        return tilt - self._drag_tilt(tilt)
+        tilt = self.tilt_along()
+        return tilt - self._offset_tilt(tilt)
 
     def plane_pitch_rate(self):
         """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the drag tilt's."""
@@ -177,26 +181,41 @@ class PlaneTelemetry:
         # d/dt atan(c vx / g) ~ c x'' / g, and model (2) gives x'' = g tan(plane_pitch)
         return rate - c * math.tan(max(-1.0, min(1.0, self.plane_pitch())))
 
-    def _drag_tilt(self, tilt):
-        """Return the part of ``tilt`` that only holds the drag of the motion in the plane."""
+    def _offset_tilt(self, tilt):
+        """Return the part of ``tilt`` that only holds the drag and the wind's force."""
         c = self.horizontal_drag
-        if not c or self.position is None:
+        force = self.force[0]
+        if (not c and not force) or self.position is None:
             return 0.0
-        p = self.position
-        yaw = self.heading
-        vx = p.v_north * math.cos(yaw) + p.v_east * math.sin(yaw)
-        vx = max(-5.0, min(5.0, vx))
-        return tilt - math.atan(math.tan(tilt) - c * vx / GRAVITY)
+        vx = max(-5.0, min(5.0, self.velocity()[0]))
+        return tilt - math.atan(math.tan(tilt) - (c * vx - force) / GRAVITY)
 
-    def drag_offset(self, reference):
+    def tilt_offset(self, reference):
         """
-        Return (offset, offset rate) of the tilt that holds the drag, for the setpoint.
+        Return (offset, offset rate) of the tilt that holds drag and wind, for the setpoint.
 
         ``reference`` is the reference pitch [rad, ROS] the vehicle is steered to: the
-        offset's rate follows from model (2)'s x'' = g tan(reference).
+        offset's rate follows from model (2)'s x'' = g tan(reference) (the wind's part
+        changes slowly).
         """
-        tilt = -(self.attitude.pitch - self.trim)
-        return self._drag_tilt(tilt), self.horizontal_drag * math.tan(reference)
+        return (self._offset_tilt(self.tilt_along()),
+                self.horizontal_drag * math.tan(reference))
+
+    def tilt_along(self):
+        """Return the thrust's tilt in the plane [rad, ROS]: pitch less trim, nose down +."""
+        return -(self.attitude.pitch - self.trim)
+
+    def tilt_across(self, roll_trim):
+        """Return the thrust's tilt across the plane [rad]: toward +y (right) positive."""
+        att = self.attitude
+        return math.atan(math.tan(att.roll - roll_trim) / math.cos(att.pitch))
+
+    def velocity(self):
+        """Return the ground velocity along and across the plane [m/s]."""
+        p = self.position
+        yaw = self.heading
+        return (p.v_north * math.cos(yaw) + p.v_east * math.sin(yaw),
+                cross_plane(p.v_north, p.v_east, yaw))
 
     def cos_tilt(self):
         """Return cos(pitch) cos(roll) of the last attitude (1 before any)."""

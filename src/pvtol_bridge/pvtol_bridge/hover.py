@@ -47,6 +47,9 @@ Rules:
   0.13 m, then leapt to 1.3 m/s).  The filter starts from the search value then, and
   the climb the search leaves is stopped before the controller's u1 is passed on
   (``thrust``);
+- started in the air (a safety pilot flew the vehicle up and the bridge is enabled
+  there), the filter starts at once from the seed and the motion the pilot left (a
+  climb, a sink) is stopped the same way before u1 is passed on;
 - frozen (vz still tracked, b kept) within ``ground_band`` of the ground, when the
   command is saturated, or beyond ``freeze_tilt``;
 - ``enabled = False`` keeps the seed (the paper's assumption: the parameter is right).
@@ -73,7 +76,7 @@ class HoverConfig:
     ground_band: float = 0.15     #: [m] above the ground: frozen
     thrust_delay: float = 0.05    #: [s] from the command to the thrust
     vertical_drag: float = 0.3    #: [1/s] vz' = g (k b - 1) - vertical_drag vz
-    arrest_gain: float = 1.5      #: [1/s] after lift-off the climb is stopped this fast
+    arrest_gain: float = 1.5      #: [1/s] after lift-off (or in the air) the climb is stopped
     drag_compensation: bool = True  #: add vertical_drag vz / g to u1 (model (2) has none)
     gate: float = 5.0             #: innovations beyond this many sigma teach nothing
     accel_noise: float = 0.2      #: [m/s^2/sqrt(Hz)] unmodelled vertical acceleration
@@ -114,7 +117,7 @@ class HoverEstimator:
         self.config = config or HoverConfig()
         self.seed = seed
         self.phase = 'idle'          #: idle, search, air, fixed
-        self.arresting = False       #: just lifted off: stopping the climb before handing over
+        self.arresting = False       #: lifted off or started in the air: stopping the climb
         self._arrest_since = None
         self.frozen = ''             #: why b is not being updated ('' when learning)
         self._x = [0.0, 1.0 / seed]
@@ -159,10 +162,11 @@ class HoverEstimator:
         Return the thrust to command, as a multiple of hover, for the paper's ``u1``.
 
         In the take-off search: 1 (the search value is the command).  Just after
-        lift-off, the climb the search leaves (SITL leaps to over 1 m/s out of its
-        ground zone; the paper's soft altitude law would overshoot metres) is stopped
-        first, ``1 - arrest_gain vz / g``, until |vz| < 0.1 m/s with the estimate
-        settled (std below 0.5 % of hover; at least 1 s, at most 8 s); then
+        lift-off or a start in the air, the climb the search (or the pilot) leaves
+        (SITL leaps to over 1 m/s out of its ground zone; the paper's soft altitude
+        law would overshoot metres) is stopped first, ``1 - arrest_gain vz / g``,
+        until |vz| < 0.1 m/s with the estimate settled (std below 0.5 % of hover; at
+        least 1 s, at most 8 s); then
         the controller's u1, plus ``vertical_drag vz / g`` so that the rotors' drag on
         the climb does not reach model (2), which has none.
         """
@@ -220,6 +224,7 @@ class HoverEstimator:
             self.frozen = 'on the ground: take-off search'
             return
         self._begin_filter(seed, vz)
+        self.arresting, self._arrest_since = True, None    # the pilot's climb or sink
 
     def stop(self):
         """Stop estimating (the bridge stopped driving)."""

@@ -188,11 +188,38 @@ def test_non_finite_samples_are_ignored():
 def test_thrust_compensates_the_climb_drag_after_the_arrest():
     est = HoverEstimator(HoverConfig(vertical_drag=0.25), 0.36)
     est.start(0.0, 0.36, False, 1.0, 0.0)
+    est.arresting = False                   # after the arrest of a start in the air
     assert est.thrust(0.0, 1.0, 1.0) == pytest.approx(1.0 + 0.25 / G)
     assert est.thrust(0.0, 1.0, 10.0) == pytest.approx(1.0 + 0.75 / G)   # |vz| <= 3
     no_comp = HoverEstimator(HoverConfig(drag_compensation=False), 0.36)
     no_comp.start(0.0, 0.36, False, 1.0, 0.0)
+    no_comp.arresting = False
     assert no_comp.thrust(0.0, 1.0, 1.0) == 1.0
+
+
+def test_a_start_in_the_air_stops_the_pilots_climb_before_the_controller_flies():
+    # A safety pilot left the vehicle climbing at 0.3 m/s; the seed is 5 % high.  The
+    # controller asks for more climb all along (u1 = 1.02): it gets none until the climb
+    # is stopped and the estimate has settled.
+    true_hover, seed = 0.36, 0.378
+    est = HoverEstimator(HoverConfig(vertical_drag=0.3), seed)
+    z, vz, dt, t = 2.0, 0.3, 0.02, 0.0
+    est.start(t, seed, False, z, vz)
+    assert est.arresting and est.airborne
+    peak, handed = z, None
+    while handed is None and t < 10.0:
+        k = est.hover(t) * est.thrust(t, 1.02, vz)
+        est.command(t, k)
+        vz += (G * (k / true_hover - 1.0) - 0.3 * vz) * dt
+        z += vz * dt
+        t += dt
+        est.measure(t, z, vz, 0.0)
+        peak = max(peak, z)
+        if handed is None and not est.arresting:
+            handed = (t, z, vz)
+    assert handed is not None and handed[0] <= 8.05      # at most the arrest's 8 s
+    assert abs(handed[2]) < 0.1 and peak - 2.0 < 0.3
+    assert est.hover(t) == pytest.approx(true_hover, rel=0.01)
 
 
 def test_bad_settings_are_refused_with_the_reason():

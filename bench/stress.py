@@ -1102,12 +1102,19 @@ def drive(pair, results, u1=1.0):
     return ok
 
 
+def settled(pair, results, pause, u1=1.0):
+    """Drive ``pair``, then let it fly ``pause`` s; return the time, or None (a failed trial)."""
+    if not (yield from drive(pair, results, u1)):
+        results['failed'] += 1
+        return None
+    now, _ = yield wait(pause)
+    return now
+
+
 def command_loss_trials(pair, n, results):
     for _ in range(n):
-        if not (yield from drive(pair, results)):
-            results['failed'] += 1
+        if (yield from settled(pair, results, 0.2)) is None:
             continue
-        yield wait(0.2)
         pair.commanding = False
         t_last = pair.last_cmd
         v = pair.vehicle
@@ -1122,10 +1129,8 @@ def command_loss_trials(pair, n, results):
 def heartbeat_loss_trials(pair, n, results, back):
     b, v = pair.bridge, pair.vehicle
     for _ in range(n):
-        if not (yield from drive(pair, results)):
-            results['failed'] += 1
+        if (yield from settled(pair, results, 0.2)) is None:
             continue
-        yield wait(0.2)
         v.heartbeats = False
         t_hb = v.last_hb
         now, ok = yield (lambda now: v.first_event(t_hb) is not None), 2.0
@@ -1161,10 +1166,9 @@ def heartbeat_loss_trials(pair, n, results, back):
 def arming_trials(pair, n, results):
     b, v = pair.bridge, pair.vehicle
     for _ in range(n):
-        if not (yield from drive(pair, results, u1=1.3)):
-            results['failed'] += 1
+        now = yield from settled(pair, results, 0.1, u1=1.3)
+        if now is None:
             continue
-        now, _ = yield wait(0.1)
         before = len(v.arm_commands)
         ok, why = b.request_arm(True, now)             # driving, throttle up
         results['bridge_refused' if not ok else 'bridge_accepted'] += 1
@@ -1208,10 +1212,8 @@ def spoof_trials(pair, n, results):
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 128 | 1, 0, 4, 3)
     try:
         for _ in range(n):
-            if not (yield from drive(pair, results)):
-                results['failed'] += 1
+            if (yield from settled(pair, results, 0.1)) is None:
                 continue
-            yield wait(0.1)
             known = b.target_address
             repins = 0
             t0, n_stolen, n_vehicle = time.monotonic(), len(stolen), len(v.driven)

@@ -1234,6 +1234,19 @@ def spoof_trials(pair, n, results):
         spoofer.close()
 
 
+def merge(into, results):
+    """Add one pair's ``results`` into ``into``: lists joined, counts and dicts summed."""
+    for k, value in results.items():
+        if isinstance(value, list):
+            into.setdefault(k, []).extend(value)
+        elif isinstance(value, Counter):
+            into.setdefault(k, Counter()).update(value)
+        elif isinstance(value, dict):
+            merge(into.setdefault(k, {}), value)
+        else:
+            into[k] = into.get(k, 0) + value
+
+
 def udp_trials(trials, concurrency, out):
     """Run the four kinds of trials (and spoofing) over UDP on loopback; return figures."""
     figures = {}
@@ -1250,22 +1263,7 @@ def udp_trials(trials, concurrency, out):
                 p.close()
         merged = {}
         for r in results:
-            for k, value in r.items():
-                if isinstance(value, list):
-                    merged.setdefault(k, []).extend(value)
-                elif isinstance(value, Counter):
-                    merged.setdefault(k, Counter()).update(value)
-                elif isinstance(value, dict):
-                    inner = merged.setdefault(k, {})
-                    for kk, vv in value.items():
-                        if isinstance(vv, list):
-                            inner.setdefault(kk, []).extend(vv)
-                        elif isinstance(vv, Counter):
-                            inner.setdefault(kk, Counter()).update(vv)
-                        else:
-                            inner[kk] = inner.get(kk, 0) + vv
-                else:
-                    merged[k] = merged.get(k, 0) + value
+            merge(merged, r)
         out(f'  {kind}: {trials} trials on {concurrency} pairs in '
             f'{time.monotonic() - t0:.1f} s')
         return merged

@@ -32,7 +32,7 @@ bench: $(STAMP)
 # Hostile input and faults (no ROS; a few minutes): figures, then one JSON line; exits 1
 # when a bound is broken.
 stress: $(STAMP)
-	$(RUN) bench/stress.py
+	$(RUN) bench/stress_run.py
 
 # Under a sourced ROS 2 with the workspace built (ROS's python, not the venv); without
 # them it says why and exits 0.

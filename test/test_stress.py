@@ -12,18 +12,21 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``make stress`` (bench/stress.py) in quick mode, in-process: every bound asserted."""
+"""``make stress`` (the package bench/stress/) in quick mode, in-process: every bound asserted."""
 
 import copy
 import importlib.util
 import json
 from pathlib import Path
+import sys
 
 import pytest
 
-STRESS = Path(__file__).resolve().parent.parent / 'bench' / 'stress.py'
-_spec = importlib.util.spec_from_file_location('stress', STRESS)
+STRESS = Path(__file__).resolve().parent.parent / 'bench' / 'stress' / '__init__.py'
+_spec = importlib.util.spec_from_file_location('stress', STRESS,
+                                               submodule_search_locations=[str(STRESS.parent)])
 stress = importlib.util.module_from_spec(_spec)
+sys.modules['stress'] = stress             # for the package's relative imports
 _spec.loader.exec_module(stress)
 
 TARGETS = ('supervisor', 'bridge', 'stepper', 'params', 'link')

@@ -47,6 +47,10 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, Header, Int32MultiArray
 from std_srvs.srv import SetBool
 
+#: What /diagnostics and the log say when the wind needs more tilt than wind_tilt_limit.
+WIND_LIMITED = ('wind beyond what the bridge can hold (compensating tilt at '
+                'wind_tilt_limit)')
+
 
 class BridgeNode(Node):
     """ROS adapter of the bridge core."""
@@ -77,6 +81,7 @@ class BridgeNode(Node):
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_diag = 0.0
         self._failsafe_logged = None
+        self._wind_limited_logged = False
         # One message of each kind, filled and published by the reader thread: a new Imu
         # builds three numpy covariance arrays, at 50 Hz and more.
         self._pose_msg = PoseStamped(header=Header(frame_id='world'))
@@ -156,6 +161,12 @@ class BridgeNode(Node):
         elif sent.kind != 'none':
             self.out_pub.publish(Int32MultiArray(data=list(sent.values)))
         if status is not None:
+            if status['wind_limited'] != self._wind_limited_logged:
+                self._wind_limited_logged = status['wind_limited']
+                if status['wind_limited']:
+                    self.get_logger().warning(
+                        f'{WIND_LIMITED}: along {status["wind_along"]:.1f} m/s, across '
+                        f'{status["wind_across"]:.1f} m/s')
             self.diag_pub.publish(self._diagnostics(status))
 
     @staticmethod
@@ -181,9 +192,11 @@ class BridgeNode(Node):
         level = DiagnosticStatus.OK
         if status['link'] != 'up':
             level = DiagnosticStatus.ERROR
-        elif status['failsafe']:
+        elif status['failsafe'] or status['wind_limited']:
             level = DiagnosticStatus.WARN
         message = status['failsafe'] or f'link {status["link"]}, {status["override"]}'
+        if status['wind_limited']:
+            message += f', {WIND_LIMITED}'
         diag = DiagnosticStatus(level=level, name=f'{self.get_name()}: MAVLink',
                                 message=message, hardware_id=self.values['url'])
         diag.values = [KeyValue(key=k, value=str(v)) for k, v in status.items()]

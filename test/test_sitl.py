@@ -67,11 +67,13 @@ def _parm():
 def _skip_reason():
     if not BINARY:
         return ('PVTOL_ARDUPILOT_SITL is not set: point it at an arducopter SITL binary '
-                '(../shared/rigs/build_sitl.sh builds one)')
+                '(in an ArduPilot clone, ./waf configure --board sitl && ./waf copter '
+                'builds build/sitl/bin/arducopter; see docs/sitl.md)')
     if not os.access(BINARY, os.X_OK):
         return f'PVTOL_ARDUPILOT_SITL={BINARY} is not an executable'
     if _parm() is None:
-        return 'no copter.parm beside the SITL build: set PVTOL_ARDUPILOT_SITL_PARM'
+        return ('no copter.parm beside the SITL build: set PVTOL_ARDUPILOT_SITL_PARM to the '
+                "ArduPilot tree's Tools/autotest/default_params/copter.parm")
     if shutil.which('unshare') is None or shutil.which('ip') is None:
         return 'unshare and ip (util-linux, iproute2) are needed for a private namespace'
     probe = subprocess.run(['unshare', '-n', 'true'], capture_output=True)

@@ -19,7 +19,7 @@ All three fly the same closed loop (paper gains, 20 Hz zero-order hold, observer
 pose 50 Hz / imu 100 Hz) for 60 s runs with (eps, pitch0) drawn from eps in [-0.5, 0.5],
 pitch0 in [-20, 20] deg:
 
-- batch: ``pvtol_control.studies.batch.simulate`` on 2000 trajectories at once, RK4 at the
+- batch: ``pvtol_sim.batch.simulate`` on 2000 trajectories at once, RK4 at the
   single runner's physics step ('rotation' integrator; 'direct' is the plain numpy RK4
   loop, shown for reference);
 - single: ``pvtol_sim.runner.simulate``, one trajectory after the other;
@@ -42,8 +42,7 @@ from pvtol_control.core import frames
 from pvtol_control.core.controller import Controller
 from pvtol_control.nodes.configfiles import find_config
 from pvtol_control.nodes.paramspec import whole_ratio
-from pvtol_control.studies import batch
-from pvtol_sim import model, runner
+from pvtol_sim import batch, model, runner
 
 N_BATCH = 2000
 N_DIRECT = 1000

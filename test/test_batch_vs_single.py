@@ -15,7 +15,7 @@
 """
 The batch simulator against the embedded runner, trajectory for trajectory.
 
-Same loop, two implementations: ``pvtol_control.studies.batch.simulate`` (numpy over the
+Same loop, two implementations: ``pvtol_sim.batch.simulate`` (numpy over the
 batch) and ``pvtol_sim.runner.simulate`` (one trajectory, the cores the nodes use).  Each case
 compares x and z at every controller tick, in metres, until the batch declares the
 trajectory diverged, and the outcomes (settle time, divergence tick, largest pitch).
@@ -29,8 +29,8 @@ import numpy as np
 import pvtol_control.core.controller
 from pvtol_control.core.frames import GRAVITY
 from pvtol_control.core.law import nested_saturations, sat
-from pvtol_control.studies import batch, lqr
-from pvtol_sim import runner
+from pvtol_control.studies import lqr
+from pvtol_sim import batch, runner
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'paper.yaml'

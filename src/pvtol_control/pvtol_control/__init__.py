@@ -16,5 +16,5 @@ The paper's PVTOL controller: law (4)-(5), nested saturations (65), observer (66
 
 One subpackage per role: ``core`` (what the controller is: law, observer, frames,
 controller, gains, the RK4 of model (2)), ``nodes`` (what serves the nodes: parameters,
-supervisor, node) and ``studies`` (what studies it: batch, LQR, robustness).
+supervisor, node) and ``studies`` (what studies it: the LQR baseline, the settle bands).
 """

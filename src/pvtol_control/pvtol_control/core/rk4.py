@@ -21,7 +21,7 @@ Model (2):   x'' = -sin(theta) u1 + eps cos(theta) u2
 
 ``rk4_step`` is the one hand-written RK4 of (2): the embedded plant
 (``pvtol_sim.plant.Plant``) steps a tuple of floats with it, and the batch simulator's
-``'direct'`` integrator (``pvtol_control.studies.batch``) steps a (6, N) array, one
+``'direct'`` integrator (``pvtol_sim.batch``) steps a (6, N) array, one
 trajectory per column, with the same operations in the same order.  Only the sine and
 cosine are passed in: ``math.sin``/``math.cos`` (the default, fastest on floats) or
 ``np.sin``/``np.cos`` (over arrays); every other operation is plain arithmetic, which

@@ -13,9 +13,9 @@
 # limitations under the License.
 
 """
-What studies the controller: batch simulation, the LQR baseline and robustness.
+What studies the controller: the LQR baseline and the settle bands.
 
-batch (many closed-loop runs of model (2) at once, numpy over the batch); lqr (the LQR
-baseline); analysis (robustness sweeps, ``python -m pvtol_control.studies.analysis``);
-settling (the settle bands and times).
+lqr (the LQR baseline); settling (the settle bands and times).  The batch simulator and
+the robustness sweeps fly the plant, so they live with it: ``pvtol_sim.batch`` and
+``python -m pvtol_sim.analysis`` (pvtol_sim depends on pvtol_control, not the reverse).
 """

@@ -24,8 +24,9 @@ import warnings
 
 import numpy as np
 from pvtol_control.nodes.paramspec import ParamError
-from pvtol_control.studies import batch, lqr
-from pvtol_control.studies.analysis import eps_bound
+from pvtol_control.studies import lqr
+from pvtol_sim import batch
+from pvtol_sim.analysis import eps_bound
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config' / 'paper.yaml'

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``python -m pvtol_control.studies.analysis robustness``: its CSV is the batch's numbers."""
+"""``python -m pvtol_sim.analysis robustness``: its CSV is the batch's numbers."""
 
 import csv
 import io
@@ -22,7 +22,8 @@ import subprocess
 import sys
 
 import numpy as np
-from pvtol_control.studies import analysis, batch, lqr
+from pvtol_control.studies import lqr
+from pvtol_sim import analysis, batch
 import pytest
 
 CONFIG = Path(__file__).resolve().parents[3] / 'config' / 'paper.yaml'
@@ -92,8 +93,8 @@ def test_settled_interval_and_progress_bar():
 
 
 def test_help_and_bad_arguments(capsys):
-    done = subprocess.run([sys.executable, '-m', 'pvtol_control.studies.analysis', 'robustness',
-                           '--help'], capture_output=True, text=True, timeout=60)
+    done = subprocess.run([sys.executable, '-m', 'pvtol_sim.analysis', 'robustness', '--help'],
+                          capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and '--eps-min' in done.stdout and '--quiet' in done.stdout
     assert analysis.main(['robustness', '--eps-steps', '0', '--quiet']) == 2
     assert analysis.main(['robustness', '--controllers', 'pid', '--quiet']) == 2

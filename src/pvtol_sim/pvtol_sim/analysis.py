@@ -15,7 +15,7 @@
 """
 Robustness map: settle time or failure over eps x initial pitch, against the bound (64).
 
-``python -m pvtol_control.studies.analysis robustness`` flies the closed loop of a params
+``python -m pvtol_sim.analysis robustness`` flies the closed loop of a params
 file (default: the paper's, config/paper.yaml) on a grid of the coupling eps of (2) and the
 initial pitch, with ``batch.simulate``, for the nested saturations (65) and for the LQR
 baseline of ``lqr`` (same observer (66), same altitude law (4)-(5), same |u2| <= a of
@@ -40,7 +40,8 @@ import numpy as np
 from pvtol_control.core.gains import check_gains
 from pvtol_control.nodes.configfiles import find_config
 from pvtol_control.nodes.paramspec import ParamError
-from pvtol_control.studies import batch, lqr
+from pvtol_control.studies import lqr
+from pvtol_sim import batch
 
 CONTROLLERS = ('nested', 'lqr')
 LABELS = {'nested': 'nested saturations (65)', 'lqr': 'LQR baseline, |u2| <= a'}
@@ -248,7 +249,7 @@ def plot(path, results, eps_values, pitch0_deg, bound, duration, title,
 
 def build_parser():
     """Build the argument parser (its --help documents every flag)."""
-    parser = argparse.ArgumentParser(prog='python -m pvtol_control.studies.analysis',
+    parser = argparse.ArgumentParser(prog='python -m pvtol_sim.analysis',
                                      description='Analyses of the closed loop, run in batch.')
     sub = parser.add_subparsers(dest='command', required=True)
     p = sub.add_parser(

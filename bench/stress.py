@@ -84,9 +84,9 @@ from pvtol_bridge.link import MavlinkLink  # noqa: E402
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME as BRIDGE_NODE  # noqa: E402
 from pvtol_control.nodes.params import CONTROLLER_PARAMS  # noqa: E402
 from pvtol_control.nodes.params import NODE_NAME as CONTROLLER_NODE  # noqa: E402
-from pvtol_control.nodes.params import SIM_NODE_NAME, SIM_PARAMS  # noqa: E402
 from pvtol_control.nodes.paramspec import load_params_file, ParamError, validate  # noqa: E402
 from pvtol_control.nodes.supervisor import ControllerSupervisor  # noqa: E402
+from pvtol_sim.params import NODE_NAME as SIM_NODE_NAME, SIM_PARAMS  # noqa: E402
 from pvtol_sim.plant import SimConfig  # noqa: E402
 from pvtol_sim.stepper import SimStepper  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402

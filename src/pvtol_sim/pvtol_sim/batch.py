@@ -61,11 +61,11 @@ import numpy as np
 from pvtol_control.core import frames
 from pvtol_control.core.observer import axis_transition
 from pvtol_control.core.rk4 import rk4_step
-from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME, SIM_NODE_NAME as SIM_NODE
-from pvtol_control.nodes.params import SIM_PARAMS
+from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME
 from pvtol_control.nodes.paramspec import defaults, load_params_file, ParamError, validate
 from pvtol_control.nodes.paramspec import whole_ratio
 from pvtol_control.studies.settling import SETTLE_BANDS
+from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 
 _G = frames.GRAVITY
 

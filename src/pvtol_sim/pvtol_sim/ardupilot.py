@@ -19,8 +19,9 @@ Written from the firmware's source, function by function (files under ArduCopter
 libraries/), independently of the bridge's encoder (``pvtol_bridge.rc_mapping``,
 ``pvtol_bridge.attitude``), so that a closed loop between the two can disagree the
 way the real firmware would.  The airframe constants that the source does not fix
-(``Airframe``) were measured on ArduCopter SITL (quad, copter.parm) with pitch steps,
-ACRO rate pulses and a throttle search, and are written down there with the numbers.
+(``airframe.Airframe``) were measured on ArduCopter SITL (quad, copter.parm) with pitch
+steps, ACRO rate pulses and a throttle search, and are written down there with the
+numbers.
 
 Per axis (pitch, and roll for the out-of-plane motion), small angles:
 
@@ -60,6 +61,8 @@ Pure: the caller steps it with ``dt`` and the airframe state.
 
 from dataclasses import dataclass
 import math
+
+from pvtol_sim.airframe import Airframe
 
 STABILIZE, ACRO, ALT_HOLD, GUIDED, LAND, GUIDED_NOGPS = 0, 1, 2, 4, 9, 20
 GUIDED_MODES = (GUIDED, GUIDED_NOGPS)
@@ -121,32 +124,6 @@ class CopterParams:
                         f'RC{n}_MAX': float(ch.high), f'RC{n}_DZ': float(ch.dead_zone),
                         f'RC{n}_REVERSED': float(ch.reverse)})
         return out
-
-
-@dataclass(frozen=True)
-class Airframe:
-    """
-    What the firmware does not fix: the SITL quad's physics, measured on SITL.
-
-    Measured on ArduCopter SITL 4.7.0-dev (--model quad, copter.parm), 2026-12-14:
-
-    - hover: 1470 us on RC3 (1000-2000, dz 30) in STABILIZE and in ACRO, steady over
-      70 s of flight; through the firmware's curve (control_in 453, mid stick 484,
-      MOT_THST_HOVER 0.39) that is a throttle output of 0.361, not 0.39;
-    - pitch steps in STABILIZE of 3.75 and 7.5 degrees: first-order-like, 90 % in
-      0.35 s, no overshoot; best fit 1/((0.12 s + 1)(0.05 s + 1)) with 0.02 s delay;
-      the model below (input shaping 0.15 s + angle P 4.5 + this rate lag) gives the
-      same to 0.1 degree rms;
-    - ACRO rate pulses (0.3 s at 21.5 and 44 deg/s): the rate arrives within about
-      0.05 s; the angle then levels at 1.0 /s (the trainer), as the source says;
-    - telemetry at a requested 50 Hz arrives at about 40 Hz (18-60 ms apart); the
-      EKF's vertical velocity is smooth (0.004 m/s std in hover).
-    """
-
-    hover_throttle: float = 0.361        #: throttle output that hovers
-    rate_tau: float = 0.03               #: closed rate loop, first order [s]
-    accel_limit: float = math.radians(1100.0)   #: angular acceleration bound [rad/s^2]
-    thrust_tau: float = 0.05             #: thrust behind the throttle output [s]
 
 
 def clamp(value, low, high):

@@ -89,8 +89,9 @@ from pvtol_control.nodes.configfiles import find_config
 from pvtol_control.nodes.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
 from pvtol_control.nodes.paramspec import validate
 from pvtol_sim import ardupilot
+from pvtol_sim.airframe import Airframe, Body
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
-from pvtol_sim.plant import Plant, SimConfig
+from pvtol_sim.plant import SimConfig
 
 os.environ.setdefault('MAVLINK20', '1')
 
@@ -107,7 +108,7 @@ PX4_MODES = {STABILIZE: 7 << 16, ACRO: 5 << 16, LAND: (4 << 16) | (6 << 24),
              GUIDED_NOGPS: 6 << 16}
 PX4_NAMES = {STABILIZE: 'STABILIZED', ACRO: 'ACRO', LAND: 'AUTO.LAND', GUIDED_NOGPS: 'OFFBOARD'}
 FORCE_MAGIC = 21196
-_AF = ardupilot.Airframe()
+_AF = Airframe()
 _CP = ardupilot.CopterParams()
 
 VEHICLE_PARAMS = (
@@ -255,10 +256,7 @@ def firmware_from_values(values):
         guid_options=ardupilot.THRUST_AS_THRUST if px4 else values['guid_options'],
         guid_timeout=5.0 if px4 else values['guid_timeout'], fs_options=values['fs_options'],
         atc_angle_boost=not px4)
-    airframe = ardupilot.Airframe(hover_throttle=values['hover_throttle'],
-                                  rate_tau=values['rate_tau'],
-                                  thrust_tau=values['thrust_tau'])
-    return params, airframe
+    return params, Airframe.from_values(values)
 
 
 class Vehicle:
@@ -276,7 +274,6 @@ class Vehicle:
         self._last_setpoint = None   #: when the last SET_ATTITUDE_TARGET arrived
         self.sim = sim_config
         self.link = link
-        self.plant = Plant(sim_config)
         self.h = 1.0 / config.loop_rate_hz
         self.boot = now
         self.now = now
@@ -293,13 +290,9 @@ class Vehicle:
         self._intervals = {}         #: message name -> interval [s]
         self._last_sent = {}
         self._physics_time = now
-        self._rng = random.Random(config.seed)
-        self._cross = [0.0, 0.0]     #: cross-plane position, velocity [m, m/s]
-        self._roll = [0.0, 0.0]      #: roll, roll rate [rad, rad/s] (FRD)
-        self._gust = 0.0
-        self._creeping = True
+        self._rng = random.Random(config.seed)   #: the gust's and the telemetry noise's
+        self.body = Body(config, sim_config, self._rng)
         self._landed_since = None
-        self.u = (0.0, 0.0)
         self.events = deque(maxlen=10000)   #: (time, kind, detail): what the firmware saw
         self._override_live = False
 
@@ -317,16 +310,18 @@ class Vehicle:
         """Return the firmware's flight mode number."""
         return self.copter.mode
 
+    @property
+    def plant(self):
+        """Return the airframe's plane motion (``pvtol_sim.plant.Plant``)."""
+        return self.body.plant
+
     def ahrs_attitude(self):
         """Return the (roll, pitch) [rad, FRD] the autopilot believes: true plus its bias."""
-        cfg = self.config
-        pitch = self.plant.state[4]
-        return (self._roll[0] + math.radians(cfg.ahrs_roll_bias_deg),
-                -pitch + math.radians(cfg.ahrs_pitch_bias_deg))
+        return self.body.ahrs_attitude()
 
     def cross_state(self):
         """Return the cross-plane (position, velocity, roll) [m, m/s, rad]."""
-        return self._cross[0], self._cross[1], self._roll[0]
+        return self.body.cross_state()
 
     # ------------------------------------------------------------- RC input
 
@@ -479,16 +474,12 @@ class Vehicle:
         return (self._last_setpoint is not None
                 and now - self._last_setpoint <= self.config.com_of_loss_t)
 
-    def _on_ground(self):
-        _, _, z, vz, _, _ = self.plant.ros_state()
-        return z <= 0.02 and abs(vz) < 0.1
-
     def _arm(self, arm, force, now):
         copter = self.copter
         if not arm:
             if not copter.armed:
                 return mavlink.MAV_RESULT_ACCEPTED
-            if not (force or self._on_ground()):
+            if not (force or self.body.on_ground()):
                 self._text('Disarm: vehicle is flying', mavlink.MAV_SEVERITY_WARNING)
                 return mavlink.MAV_RESULT_DENIED
             copter.armed = False
@@ -576,10 +567,10 @@ class Vehicle:
 
     def _physics(self, t):
         copter = self.copter
-        _, _, z, vz, pitch, rate = self.plant.ros_state()
-        roll, roll_rate = self._roll
+        vz = self.body.climb_rate()
+        rates = self.body.rates()
         if copter.mode == LAND and copter.armed:
-            if not self._on_ground():
+            if not self.body.on_ground():
                 self._landed_since = None
             elif self._landed_since is None:
                 self._landed_since = t
@@ -592,46 +583,11 @@ class Vehicle:
         def climb_throttle(climb):     # the climb-rate controller (LAND, guided)
             return hover * (1.0 + 2.0 * (climb - vz) / frames.GRAVITY)
         rc = self._rc_inputs(t)
-        thrust, pitch_acc, roll_acc = copter.update(self.h, rc, self.ahrs_attitude(),
-                                                    (roll_rate, -rate), climb_throttle)
+        thrust, pitch_acc, roll_acc = copter.update(self.h, rc, self.ahrs_attitude(), rates,
+                                                    climb_throttle)
         if not (math.isfinite(thrust) and math.isfinite(pitch_acc) and math.isfinite(roll_acc)):
             thrust, pitch_acc, roll_acc = 0.0, 0.0, 0.0
-        u1 = thrust * math.cos(roll)
-        self.u = (u1, -pitch_acc)
-        self.plant.command(self.plant.t, u1, -pitch_acc)
-        self.plant.advance(self.h)
-        cfg = self.config
-        h = self.h
-        airborne = z > 0.0 or thrust * math.cos(pitch) * math.cos(roll) > 1.0
-        xp, vxp, yp, vyp, th, w = self.plant.state
-        if not airborne and yp <= 0.0:
-            # on its legs: the ground holds the attitude level and the vehicle in place
-            th, w, vxp = 0.0, 0.0, 0.0
-            self._roll = [0.0, 0.0]
-            self._creeping = True
-        else:
-            vxp *= math.exp(-cfg.drag * h)
-            vyp *= math.exp(-cfg.vertical_drag * h)
-            height = yp * frames.GRAVITY
-            if self._creeping and height < cfg.ground_zone:
-                # SITL's quad creeps off the ground before it flies free (measured)
-                vyp -= (cfg.ground_spring * height + cfg.ground_damping * vyp
-                        * frames.GRAVITY) * h / frames.GRAVITY
-            else:
-                self._creeping = False
-        self.plant.state = (xp, vxp, yp, vyp, th, w)
-        # the cross-plane axis: roll tilts the thrust across the plane
-        self._gust += cfg.cross_gust * math.sqrt(h) * self._rng.gauss(0.0, 1.0)
-        self._gust *= math.exp(-h / 20.0)
-        if airborne:
-            accel = (frames.GRAVITY * thrust * math.sin(roll) * math.cos(pitch)
-                     + cfg.cross_disturbance + self._gust - cfg.drag * self._cross[1])
-            self._roll[1] += roll_acc * h
-            self._roll[0] += self._roll[1] * h
-            self._cross[1] += accel * h
-            self._cross[0] += self._cross[1] * h
-        else:
-            self._cross[1] = 0.0
+        self.body.advance(self.h, thrust, pitch_acc, roll_acc)
 
     def step(self, now):
         """Advance the firmware and physics to ``now``; send the heartbeat and telemetry due."""
@@ -668,8 +624,8 @@ class Vehicle:
                 mavlink.MAV_STATE_ACTIVE if self.armed
                 else mavlink.MAV_STATE_STANDBY, 3))
         x, vx, z, vz, pitch, rate = self.plant.ros_state()
-        yc, vyc = self._cross
-        roll, roll_rate = self._roll
+        yc, vyc, _ = self.body.cross_state()
+        roll_rate, pitch_rate = self.body.rates()
         yaw = cfg.yaw
         interval = self._intervals.get('ATTITUDE')
         an = cfg.attitude_noise
@@ -677,11 +633,11 @@ class Vehicle:
             roll, pitch_frd = self.ahrs_attitude()
             self.link.send(mavlink.MAVLink_attitude_message(
                 boot_ms, roll + self._noise(an), pitch_frd + self._noise(an), yaw,
-                roll_rate + self._noise(an), -rate + self._noise(an), 0.0))
+                roll_rate + self._noise(an), pitch_rate + self._noise(an), 0.0))
         interval = self._intervals.get('EXTENDED_SYS_STATE')
         if interval is not None and self._due('EXTENDED_SYS_STATE', interval, now):
-            landed = self._on_ground() and (not self.armed or self.copter.output
-                                            < 0.5 * self.copter.airframe.hover_throttle)
+            landed = self.body.on_ground() and (
+                not self.armed or self.copter.output < 0.5 * self.copter.airframe.hover_throttle)
             self.link.send(mavlink.MAVLink_extended_sys_state_message(
                 mavlink.MAV_VTOL_STATE_MC, mavlink.MAV_LANDED_STATE_ON_GROUND if landed
                 else mavlink.MAV_LANDED_STATE_IN_AIR))

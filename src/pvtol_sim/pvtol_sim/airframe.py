@@ -1,0 +1,171 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The airframe of the MAVLink vehicle simulator: what no firmware fixes, and the physics.
+
+Whatever firmware flies it (``autopilot``: ardupilot or px4), the vehicle is the same
+SITL quad (ArduCopter SITL, ``--model quad``, copter.parm;
+libraries/SITL/SIM_Multicopter.cpp, SIM_Frame.cpp), measured on SITL:
+
+- ``Airframe``: the constants the firmware's models need and its source does not give
+  (the throttle that hovers, the rate loop's and the motors' lags);
+- ``Body``: the vehicle in the world.  The plane motion is model (2) of the paper
+  (``pvtol_sim.plant.Plant``, the pvtol_sim section: initial state, coupling), and
+  around it what SITL's quad showed: on the ground it stands on its legs, the attitude
+  held level and the vehicle in place; taking off it creeps through a ``ground_zone``
+  before it flies free; in the air a linear drag slows the horizontal motion and the
+  climb; roll moves it across the plane, pushed by a small constant
+  ``cross_disturbance`` and a random walk ``cross_gust``; and the attitude the
+  autopilot believes (its AHRS) is off the true one by a small bias.
+
+Wind: none yet.  SITL's wind model (SIM_WIND_SPD, _DIR, _TURB, _T, ...; facts.md;
+libraries/SITL/SIM_Aircraft.cpp) belongs in ``Body``: the drag would act on the
+velocity through the air instead of over the ground (``Body.advance``), and the
+cross-plane gust (``Body._gust_step``) is its stand-in until then.  Nothing here knows
+a firmware or a MAVLink message.
+"""
+
+from dataclasses import dataclass
+import math
+
+from pvtol_control.core import frames
+from pvtol_sim.plant import Plant
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """
+    What the firmware does not fix: the SITL quad's physics, measured on SITL.
+
+    Measured on ArduCopter SITL 4.7.0-dev (--model quad, copter.parm), 2026-12-14:
+
+    - hover: 1470 us on RC3 (1000-2000, dz 30) in STABILIZE and in ACRO, steady over
+      70 s of flight; through the firmware's curve (control_in 453, mid stick 484,
+      MOT_THST_HOVER 0.39) that is a throttle output of 0.361, not 0.39;
+    - pitch steps in STABILIZE of 3.75 and 7.5 degrees: first-order-like, 90 % in
+      0.35 s, no overshoot; best fit 1/((0.12 s + 1)(0.05 s + 1)) with 0.02 s delay;
+      the model below (input shaping 0.15 s + angle P 4.5 + this rate lag) gives the
+      same to 0.1 degree rms;
+    - ACRO rate pulses (0.3 s at 21.5 and 44 deg/s): the rate arrives within about
+      0.05 s; the angle then levels at 1.0 /s (the trainer), as the source says;
+    - telemetry at a requested 50 Hz arrives at about 40 Hz (18-60 ms apart); the
+      EKF's vertical velocity is smooth (0.004 m/s std in hover).
+    """
+
+    hover_throttle: float = 0.361        #: throttle output that hovers
+    rate_tau: float = 0.03               #: closed rate loop, first order [s]
+    accel_limit: float = math.radians(1100.0)   #: angular acceleration bound [rad/s^2]
+    thrust_tau: float = 0.05             #: thrust behind the throttle output [s]
+
+    @classmethod
+    def from_values(cls, values):
+        """Return the airframe of validated vehicle parameter ``values``."""
+        return cls(hover_throttle=values['hover_throttle'], rate_tau=values['rate_tau'],
+                   thrust_tau=values['thrust_tau'])
+
+
+class Body:
+    """
+    The vehicle in the world, stepped by the caller with the motors' thrust and torques.
+
+    ``config`` carries the vehicle parameters of the airframe (drag, vertical_drag,
+    ground_zone, ground_spring, ground_damping, cross_disturbance, cross_gust,
+    ahrs_pitch_bias_deg, ahrs_roll_bias_deg); ``sim_config`` the plant's
+    (``pvtol_sim.plant.SimConfig``); ``rng`` the seeded random stream of the gust (the
+    vehicle's telemetry noise draws from the same stream, so a run repeats exactly).
+    """
+
+    def __init__(self, config, sim_config, rng):
+        self.config = config
+        self.plant = Plant(sim_config)
+        self._rng = rng
+        self._cross = [0.0, 0.0]     #: cross-plane position, velocity [m, m/s]
+        self._roll = [0.0, 0.0]      #: roll, roll rate [rad, rad/s] (FRD)
+        self._gust = 0.0
+        self._creeping = True
+        self.u = (0.0, 0.0)          #: the plant's last (u1, u2)
+
+    def ahrs_attitude(self):
+        """Return the (roll, pitch) [rad, FRD] the autopilot believes: true plus its bias."""
+        cfg = self.config
+        pitch = self.plant.state[4]
+        return (self._roll[0] + math.radians(cfg.ahrs_roll_bias_deg),
+                -pitch + math.radians(cfg.ahrs_pitch_bias_deg))
+
+    def rates(self):
+        """Return the body (roll, pitch) rates [rad/s, FRD]."""
+        return self._roll[1], -self.plant.ros_state()[5]
+
+    def climb_rate(self):
+        """Return the climb rate [m/s, up]."""
+        return self.plant.ros_state()[3]
+
+    def cross_state(self):
+        """Return the cross-plane (position, velocity, roll) [m, m/s, rad]."""
+        return self._cross[0], self._cross[1], self._roll[0]
+
+    def on_ground(self):
+        """Whether the vehicle stands on the ground (low and still)."""
+        _, _, z, vz, _, _ = self.plant.ros_state()
+        return z <= 0.02 and abs(vz) < 0.1
+
+    def advance(self, h, thrust, pitch_acc, roll_acc):
+        """
+        Advance ``h`` s with ``thrust`` / weight and the angular accelerations [rad/s^2, FRD].
+
+        The plane motion by model (2); then the ground, the drag (over the ground: no
+        wind yet) and the ground zone's creep; then the cross-plane axis.
+        """
+        _, _, z, _, pitch, _ = self.plant.ros_state()
+        roll = self._roll[0]
+        u1 = thrust * math.cos(roll)
+        self.u = (u1, -pitch_acc)
+        self.plant.command(self.plant.t, u1, -pitch_acc)
+        self.plant.advance(h)
+        cfg = self.config
+        airborne = z > 0.0 or thrust * math.cos(pitch) * math.cos(roll) > 1.0
+        xp, vxp, yp, vyp, th, w = self.plant.state
+        if not airborne and yp <= 0.0:
+            # on its legs: the ground holds the attitude level and the vehicle in place
+            th, w, vxp = 0.0, 0.0, 0.0
+            self._roll = [0.0, 0.0]
+            self._creeping = True
+        else:
+            vxp *= math.exp(-cfg.drag * h)
+            vyp *= math.exp(-cfg.vertical_drag * h)
+            height = yp * frames.GRAVITY
+            if self._creeping and height < cfg.ground_zone:
+                # SITL's quad creeps off the ground before it flies free (measured)
+                vyp -= (cfg.ground_spring * height + cfg.ground_damping * vyp
+                        * frames.GRAVITY) * h / frames.GRAVITY
+            else:
+                self._creeping = False
+        self.plant.state = (xp, vxp, yp, vyp, th, w)
+        # the cross-plane axis: roll tilts the thrust across the plane
+        self._gust_step(h)
+        if airborne:
+            accel = (frames.GRAVITY * thrust * math.sin(roll) * math.cos(pitch)
+                     + cfg.cross_disturbance + self._gust - cfg.drag * self._cross[1])
+            self._roll[1] += roll_acc * h
+            self._roll[0] += self._roll[1] * h
+            self._cross[1] += accel * h
+            self._cross[0] += self._cross[1] * h
+        else:
+            self._cross[1] = 0.0
+
+    def _gust_step(self, h):
+        """Advance the cross-plane gust, a random walk that fades over 20 s (no SITL wind)."""
+        self._gust += self.config.cross_gust * math.sqrt(h) * self._rng.gauss(0.0, 1.0)
+        self._gust *= math.exp(-h / 20.0)

@@ -192,7 +192,8 @@ def _from_gcs(message):
 
 
 def test_px4_refuses_offboard_without_a_stream_and_lands_when_it_stops():
-    from pvtol_sim.mavlink_vehicle import make_vehicle, PX4_MODES, vehicle_params
+    from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
+    from pvtol_sim.px4 import MODES as PX4_MODES
     values, sim = vehicle_params((), {'autopilot': 'px4'})
     link = _Inbox()
     vehicle = make_vehicle(values, scenario().sim, link)

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-What ArduCopter (4.7.0-dev) does with RC input, for the MAVLink vehicle simulator.
+What ArduCopter (4.7.0-dev) does, for the MAVLink vehicle simulator (``autopilot: ardupilot``).
 
 Written from the firmware's source, function by function (files under ArduCopter/ and
 libraries/), independently of the bridge's encoder (``pvtol_bridge.rc_mapping``,
@@ -23,7 +23,8 @@ way the real firmware would.  The airframe constants that the source does not fi
 steps, ACRO rate pulses and a throttle search, and are written down there with the
 numbers.
 
-Per axis (pitch, and roll for the out-of-plane motion), small angles:
+The flight controller (``ArduCopter``), per axis (pitch, and roll for the out-of-plane
+motion), small angles:
 
 - RC: ``RC_Channel::norm_input_dz`` for roll/pitch, ``pwm_to_range_dz`` truncated to
   an integer ``control_in`` for the throttle;
@@ -55,14 +56,47 @@ Per axis (pitch, and roll for the out-of-plane motion), small angles:
 - motors: spool-up over MOT_SPOOL_TIME once the throttle is above zero
   (``set_throttle_zero_flag``), thrust following the output with ``thrust_tau``.
 
+Around it, the firmware's rules as the vehicle meets them over MAVLink
+(``ArduPilotFirmware``, in the shape of ``firmware.Firmware``):
+
+- RC input (``RcInput``): ``GCS_MAVLINK::handle_rc_channels_override``
+  (libraries/GCS_MAVLink/GCS_Common.cpp) takes RC_CHANNELS_OVERRIDE only from
+  MAV_GCS_SYSID (``gcs_system_id``), addressed to it or to 0; on channels 1-8 65535
+  ignores a channel and 0 releases it, on 9-18 0 and 65535 ignore and 65534 releases;
+  ``RC_Channel::set_override`` / ``has_override`` (libraries/RC_Channel/RC_Channel.cpp):
+  each override expires after RC_OVERRIDE_TIME (0 disables overrides, -1 never
+  expires); it takes effect ``rc_latency`` after it arrives (measured on SITL);
+  under the overrides, with ``rc_receiver``, a radio with nobody on the sticks;
+  MANUAL_CONTROL (``GCS_MAVLINK::handle_manual_control``, overrides too) is not
+  modelled;
+- modes: the HEARTBEAT's custom mode is the mode number (STABILIZE 0, ACRO 1, LAND 9,
+  GUIDED_NOGPS 20), autopilot ARDUPILOTMEGA; MAV_CMD_DO_SET_MODE takes param2 as the
+  mode (``GCS_MAVLINK::handle_command_do_set_mode``), MAV_CMD_NAV_LAND switches to
+  LAND;
+- arming (``AP_Arming_Copter::arm_checks``, ``Mode::allows_arming``): LAND does not
+  arm; GCS arming in the guided modes skips the stick checks; otherwise arming is
+  refused without RC input or with the throttle above zero;
+- radio failsafe (``Copter::read_radio``, radio.cpp; ``Copter::failsafe_radio_on_event``,
+  events.cpp): RC_FS_TIMEOUT after the RC input is gone, LAND, unless a guided mode
+  continues with FS_OPTIONS bit 2;
+- land detector (``Copter::update_land_detector``, land_detector.cpp:
+  LAND_DETECTOR_TRIGGER_SEC; ``ModeLand::run`` disarms on land_complete): in LAND, a
+  second on the ground disarms;
+- PARAM_VALUE (``GCS_MAVLINK::handle_param_request_read``): ``CopterParams``, the RC
+  calibration, MAV_GCS_SYSID and RC_OVERRIDE_TIME.
+
 Signs are the firmware's (FRD: pitch positive nose up, roll positive right wing down).
-Pure: the caller steps it with ``dt`` and the airframe state.
+The flight controller is pure: the caller steps it with ``dt`` and the airframe state.
 """
 
+from collections import deque
 from dataclasses import dataclass
 import math
 
+from pvtol_control.nodes.paramspec import ParamError
 from pvtol_sim.airframe import Airframe
+from pvtol_sim.firmware import ACCEPTED, DENIED, Firmware, WARNING
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 STABILIZE, ACRO, ALT_HOLD, GUIDED, LAND, GUIDED_NOGPS = 0, 1, 2, 4, 9, 20
 GUIDED_MODES = (GUIDED, GUIDED_NOGPS)
@@ -462,3 +496,237 @@ class ArduCopter:
             return self.thrust, 0.0, 0.0
         return (self.thrust, self.pitch.acceleration(attitude[1], rates[1], dt),
                 self.roll.acceleration(attitude[0], rates[0], dt))
+
+
+# ------------------------------------------------------------ the firmware's rules
+
+MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND', GUIDED_NOGPS: 'GUIDED_NOGPS'}
+
+
+def copter_params(values):
+    """
+    Return the CopterParams of validated vehicle parameter ``values``.
+
+    Roll and pitch (RC1, RC2) share rc_min, rc_trim, rc_max and rc_dead_zone; the
+    throttle (RC3) has its trim at rc_min and its own throttle_dead_zone.
+    """
+    centred = RcChannel(values['rc_min'], values['rc_trim'], values['rc_max'],
+                        values['rc_dead_zone'])
+    throttle = RcChannel(values['rc_min'], values['rc_min'], values['rc_max'],
+                         values['throttle_dead_zone'])
+    for name, ch in (('roll/pitch', centred), ('throttle', throttle)):
+        if not ch.low < ch.trim + ch.dead_zone < ch.high and name != 'throttle':
+            raise ParamError(f'{name}: rc_trim and rc_dead_zone do not fit in rc_min..rc_max')
+        if not ch.low + ch.dead_zone < ch.high:
+            raise ParamError(f'{name}: the dead zone covers rc_min..rc_max')
+    return CopterParams(
+        roll=centred, pitch=centred, throttle=throttle,
+        mot_thst_hover=values['mot_thst_hover'], angle_max_cd=values['angle_max_deg'] * 100.0,
+        acro_trainer=values['acro_trainer'], guid_options=values['guid_options'],
+        guid_timeout=values['guid_timeout'], fs_options=values['fs_options'])
+
+
+def flight_controller(config, params, airframe):
+    """Return an ArduCopter in the boot ``config.mode`` (the mode switch), LAND_SPEED set."""
+    copter = ArduCopter(params, airframe)
+    copter.mode = ACRO if config.mode == 'acro' else STABILIZE
+    copter.land_speed = config.land_speed
+    return copter
+
+
+class RcInput:
+    """
+    The RC input the firmware reads: the GCS's overrides over an optional receiver.
+
+    ``config``: gcs_system_id, system_id, rc_override_time, rc_latency and rc_receiver;
+    ``params``: the channels' calibration (the receiver's sticks at rest).  It counts
+    and logs the overrides it takes (``accepted``, ``rejected``, ``log``) and reports
+    each throttle override or release to ``log_event(now, kind, detail)``.
+    """
+
+    ROLL, PITCH, THROTTLE = 1, 2, 3   #: RCMAP defaults
+
+    def __init__(self, config, params, log_event):
+        self.config = config
+        self.params = params
+        self.log_event = log_event
+        self.accepted = 0
+        self.rejected = 0
+        self.log = deque(maxlen=10000)   #: (time, sender system id, 18 values)
+        self._pending = deque()      #: (apply time, channel, pwm or 0)
+        self._overrides = {}         #: channel -> (pwm, time set)
+        self._live = False           #: whether the throttle override was in force
+
+    def handle(self, msg, now):
+        """Take an RC_CHANNELS_OVERRIDE (``handle_rc_channels_override``)."""
+        cfg = self.config
+        if msg.get_srcSystem() != cfg.gcs_system_id \
+                or msg.target_system not in (0, cfg.system_id):
+            self.rejected += 1
+            return
+        self.accepted += 1
+        values = tuple(getattr(msg, f'chan{i}_raw') for i in range(1, 19))
+        throttle = values[self.THROTTLE - 1]
+        if throttle != 65535:
+            self.log_event(now, 'release' if throttle == 0 else 'override')
+        self.log.append((now, msg.get_srcSystem(), values))
+        for i, value in enumerate(values, start=1):
+            if i <= 8:
+                if value == 65535:
+                    continue
+                pwm = value
+            else:
+                if value in (0, 65535):
+                    continue
+                pwm = 0 if value == 65534 else value
+            self._pending.append((now + cfg.rc_latency, i, pwm))
+
+    def pwm(self, channel, now):
+        """Return the PWM of ``channel`` in force at ``now``: override, receiver, or None."""
+        pwm = self.override(channel, now)
+        return self._receiver(channel) if pwm is None else pwm
+
+    def override(self, channel, now):
+        """Return the override PWM of ``channel`` not yet expired (RC_OVERRIDE_TIME), or None."""
+        self._apply_pending(now)
+        entry = self._overrides.get(channel)
+        timeout = self.config.rc_override_time
+        if entry is None or timeout == 0.0:
+            return None
+        pwm, t = entry
+        if timeout > 0.0 and now - t >= timeout:
+            return None
+        return pwm
+
+    def note_expiry(self, now):
+        """Report the throttle override expiring (RC_OVERRIDE_TIME), once each time."""
+        live = self.override(self.THROTTLE, now) is not None
+        if self._live and not live and self.THROTTLE in self._overrides:
+            self.log_event(now, 'override_expired',
+                           f'RC_OVERRIDE_TIME {self.config.rc_override_time:g} s')
+        self._live = live
+
+    def _receiver(self, channel):
+        """Return the radio's PWM of ``channel`` with nobody on the sticks, or None."""
+        if not self.config.rc_receiver:
+            return None
+        p = self.params
+        return {self.ROLL: p.roll.trim, self.PITCH: p.pitch.trim,
+                self.THROTTLE: p.throttle.low}.get(channel)
+
+    def _apply_pending(self, now):
+        while self._pending and self._pending[0][0] <= now + 1e-12:
+            t, channel, pwm = self._pending.popleft()
+            if pwm == 0:
+                self._overrides.pop(channel, None)
+            else:
+                self._overrides[channel] = (pwm, t)
+
+
+class LandDetector:
+    """In LAND, armed: disarm after more than a second on the ground (land_detector.cpp)."""
+
+    def __init__(self):
+        self._since = None
+
+    def update(self, now, copter, body):
+        """Return True when it has just disarmed ``copter`` (``body``: the airframe)."""
+        if copter.mode != LAND or not copter.armed:
+            return False
+        if not body.on_ground():
+            self._since = None
+        elif self._since is None:
+            self._since = now
+        elif now - self._since > 1.0:      # the land detector's second
+            copter.armed = False
+            self._since = None
+            return True
+        return False
+
+
+class ArduPilotFirmware(Firmware):
+    """ArduCopter's rules around its flight controller (see the module doc)."""
+
+    NAMES = MODE_NAMES
+    copter_params = staticmethod(copter_params)
+
+    def __init__(self, config, params, airframe, body, host):
+        super().__init__(flight_controller(config, params, airframe), config, body, host)
+        self.rc = RcInput(config, params, host.log_event)
+        self.lander = LandDetector()
+        self._rc_lost_since = None
+
+    def heartbeat(self):
+        """Return (MAV_AUTOPILOT_ARDUPILOTMEGA, the mode number)."""
+        return mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, self.copter.mode
+
+    def mode_command(self, msg, now):
+        """DO_SET_MODE: param2 is the mode number."""
+        mode = int(msg.param2) if math.isfinite(msg.param2) else -1
+        return ACCEPTED if self.set_mode(mode, 'GCS') else DENIED
+
+    def land_command(self, now):
+        """NAV_LAND: switch to LAND."""
+        return ACCEPTED if self.set_mode(LAND, 'GCS') else DENIED
+
+    def rc_override(self, msg, now):
+        """RC_CHANNELS_OVERRIDE: the RC input takes it (``RcInput.handle``)."""
+        self.rc.handle(msg, now)
+
+    def manual_control(self, msg, now):
+        """MANUAL_CONTROL: not modelled, ignored (ArduPilot turns it into overrides)."""
+
+    def prearm_refusal(self, now):
+        """LAND does not arm; GCS arming in guided skips the sticks; else throttle at zero."""
+        copter = self.copter
+        if copter.mode == LAND:
+            return 'Arm: Mode not armable'
+        if copter.mode in GUIDED_MODES:       # GCS arming, no stick checks
+            return None
+        throttle = self.rc.pwm(self.rc.THROTTLE, now)
+        if throttle is None:
+            return 'PreArm: no RC input (throttle)'
+        if throttle_control_in(copter.params.throttle, throttle) > 0:
+            return 'Arm: Throttle too high'
+        return None
+
+    def clear_failsafes(self):
+        """Forget the failsafes and the RC loss (on arming)."""
+        super().clear_failsafes()
+        self._rc_lost_since = None
+
+    def inputs(self, now):
+        """Return the sticks in force; RC_FS_TIMEOUT after they are gone, the radio failsafe."""
+        rc, copter = self.rc, self.copter
+        throttle = rc.pwm(rc.THROTTLE, now)
+        rc.note_expiry(now)
+        if throttle is None and copter.armed and copter.mode != LAND:
+            if self._rc_lost_since is None:
+                self._rc_lost_since = now
+                self.host.log_event(now, 'rc_lost', 'no RC input (overrides gone, no receiver)')
+            if now - self._rc_lost_since >= self.config.rc_fs_timeout \
+                    and self.failsafe != 'radio':
+                self.failsafe = 'radio'
+                if copter.mode in GUIDED_MODES \
+                        and copter.params.fs_options & CONTINUE_IF_GUIDED:
+                    self.host.statustext('Radio Failsafe - Continuing Guided Mode', WARNING)
+                else:
+                    self.set_mode(LAND, 'Radio Failsafe')
+        elif throttle is not None:
+            self._rc_lost_since = None
+            if self.failsafe == 'radio':
+                self.failsafe = ''
+        return (rc.pwm(rc.ROLL, now), rc.pwm(rc.PITCH, now), throttle)
+
+    def land_detector(self, now):
+        """In LAND, a second on the ground disarms (``LandDetector``)."""
+        if self.lander.update(now, self.copter, self.body):
+            self.host.statustext('Land complete: disarmed')
+
+    def param_values(self):
+        """``CopterParams.param_values`` with RC1-3, MAV_GCS_SYSID and RC_OVERRIDE_TIME."""
+        rc = self.rc
+        values = self.copter.params.param_values((rc.ROLL, rc.PITCH, rc.THROTTLE))
+        values['MAV_GCS_SYSID'] = float(self.config.gcs_system_id)
+        values['RC_OVERRIDE_TIME'] = self.config.rc_override_time
+        return values

@@ -13,55 +13,47 @@
 # limitations under the License.
 
 """
-A MAVLink vehicle simulator: an ArduCopter model behind a UDP endpoint.
+A MAVLink vehicle simulator: a firmware model and an airframe behind a UDP endpoint.
 
-It stands in for a real autopilot, so it models the autopilot (``ardupilot``: what
-ArduCopter 4.7 does with RC input, written from the firmware's source, with the SITL
-quad's constants measured on SITL) and never the bridge's own mapping: the bridge has
-to find out the truth through the protocol, as it must on a real vehicle.  What it
-models (facts.md; the firmware's source):
+It stands in for a real autopilot, so it models the autopilot and never the bridge's
+own mapping: the bridge has to find out the truth through the protocol, as it must on
+a real vehicle.  Three parts, each in its module:
 
-- HEARTBEAT at 1 Hz with the armed flag and the custom mode (STABILIZE 0, ACRO 1,
-  LAND 9), autopilot ARDUPILOTMEGA;
-- RC_CHANNELS_OVERRIDE accepted only from ``gcs_system_id`` (MAV_GCS_SYSID) and
-  addressed to it or to 0; 65535 ignores a channel (1-8), 0 releases it; on 9-18 0 and
-  65535 ignore and 65534 releases; each override expires after ``rc_override_time``
-  (RC_OVERRIDE_TIME: 0 disables overrides, -1 never expires) and takes effect
-  ``rc_latency`` after it arrives;
-- no RC receiver: once the overrides have expired the vehicle has no RC input, and
-  after ``rc_fs_timeout`` more (RC_FS_TIMEOUT) the radio failsafe switches to LAND,
-  which descends at ``land_speed`` with the attitude levelled and disarms on the
-  ground;
-- the sticks through the firmware: STABILIZE lean angles behind the attitude loop's
-  lag, ACRO rates with expo and the trainer's levelling, the throttle curve around
-  MOT_THST_HOVER (``mot_thst_hover``, 0.39 as in copter.parm) while the true hover is
-  ``hover_throttle`` (0.361, measured on SITL) and is never learned, angle boost in
-  STABILIZE, dead zones, spool-up;
-- the attitude the autopilot reports (and flies by) is off the true one by a small
-  bias, as SITL's is: hovering still it shows 0.03 degrees of pitch and 0.05 of roll;
-- on the ground the attitude is held level and the vehicle in place (on its legs);
-  taking off, it creeps through a ``ground_zone`` before it flies free, as SITL's quad
-  does; in the air a linear drag slows the horizontal motion and the climb;
-- the out-of-plane axis: roll moves the vehicle across the plane, with a small
-  constant ``cross_disturbance`` and a random walk ``cross_gust``, so with its roll
-  channel left alone the vehicle drifts sideways as SITL did;
-- COMMAND_LONG: arm/disarm (400; arming refused unless the throttle reads zero,
-  disarming refused in the air unless forced with 21196), SET_MESSAGE_INTERVAL (511),
-  DO_SET_MODE (176: 0, 1, 9) and NAV_LAND (21), each acknowledged;
-- PARAM_REQUEST_READ answered with PARAM_VALUE for the parameters it models;
+- the firmware, after ``autopilot``: ``ardupilot`` (the default: what ArduCopter 4.7
+  does, written from the firmware's source: the sticks through its attitude loops and
+  throttle curve, the RC overrides, the radio failsafe, arming, GUIDED_NOGPS's attitude
+  targets) or ``px4`` (PX4's OFFBOARD rules as facts.md gives them, around ArduCopter's
+  flight controller: the module to rewrite from PX4's source); both in the shape of
+  ``firmware.Firmware``;
+- the airframe, ``airframe``: the SITL quad's constants (measured on SITL) and its
+  physics: model (2) in the plane, on its legs on the ground, the ground zone's creep,
+  drag, the cross-plane axis and its disturbance, the AHRS's bias (the place for
+  SITL's wind model);
+- this module, the wiring: the parameters (``VEHICLE_PARAMS``, the
+  ``pvtol_mavlink_vehicle`` section), the link, each message handed to the firmware,
+  the telemetry streams, the event log and the command line.
+
+The wiring, as facts.md and the firmware's source give it:
+
+- HEARTBEAT at 1 Hz with the armed flag and the firmware's autopilot and custom mode;
+- each message is handed to the firmware: RC_CHANNELS_OVERRIDE as it comes (the
+  firmware checks sender and target; one from ``gcs_system_id`` pins a listening link
+  to its sender), the others only when addressed to our system id or to 0:
+  SET_ATTITUDE_TARGET, MANUAL_CONTROL, COMMAND_LONG (arm/disarm, 400: 21196 in param2
+  forces a disarm; DO_SET_MODE, 176; NAV_LAND, 21; each acknowledged) and
+  PARAM_REQUEST_READ (answered with PARAM_VALUE for the parameters the firmware
+  models);
 - ATTITUDE, LOCAL_POSITION_NED and EXTENDED_SYS_STATE (landed or in the air) only at
-  the requested intervals (none by default,
-  like SRn_ rates of 0), in NED/FRD, with small noise like SITL's EKF outputs; the
-  flight plane lies along the heading ``yaw``;
+  the intervals SET_MESSAGE_INTERVAL (511) asks (none by default, like SRn_ rates of
+  0), in NED/FRD, with small noise like SITL's EKF outputs; the flight plane lies
+  along the heading ``yaw``;
 - optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser;
-- SET_ATTITUDE_TARGET by ArduCopter's rules (``ardupilot``: GUIDED_NOGPS, GUID_OPTIONS,
-  GUID_TIMEOUT), and the radio failsafe in GUIDED_NOGPS unless FS_OPTIONS bit 2;
-- ``autopilot: px4``, PX4's OFFBOARD rules as facts.md gives them: heartbeats of
-  autopilot PX4 with its custom modes (STABILIZED, ACRO, OFFBOARD, AUTO.LAND), OFFBOARD
-  entered only while setpoints arrive (one within COM_OF_LOSS_T), left for AUTO.LAND
-  when they stop for COM_OF_LOSS_T, the thrust normalized without angle boost, arming
-  by command without stick checks, no RC at all.  The attitude loop is ArduCopter's
-  model, not PX4's controller: nothing of this flavour has met real PX4.
+- the event log (``events``, ``--event-log``): each override, release and attitude
+  target that reaches the firmware, each mode change and RC loss.
+
+The link is the bridge's transport (``pvtol_bridge.link``: a pymavlink connection,
+signing, defensive parsing); nothing else of the bridge is used, and the firmware and
+airframe modules import nothing of it.
 
 Its defaults make a bridge that trusts MOT_THST_HOVER and feeds u2 to the pitch stick
 fail the way it failed on SITL: it climbs far above the setpoint and its pitch stick
@@ -76,19 +68,20 @@ real time (``pvtol_sim.mavlink_runner``).  Run it alone with
 import argparse
 from collections import deque
 from dataclasses import dataclass
+import functools
 import json
 import math
+import operator
 import os
 import random
 import sys
 import time
 
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
-from pvtol_control.core import frames
 from pvtol_control.nodes.configfiles import find_config
 from pvtol_control.nodes.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
 from pvtol_control.nodes.paramspec import validate
-from pvtol_sim import ardupilot
+from pvtol_sim import ardupilot, px4
 from pvtol_sim.airframe import Airframe, Body
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
@@ -99,14 +92,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
 
 NODE_NAME = 'pvtol_mavlink_vehicle'
 
-STABILIZE, ACRO, LAND = ardupilot.STABILIZE, ardupilot.ACRO, ardupilot.LAND
-GUIDED_NOGPS = ardupilot.GUIDED_NOGPS
-MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND', GUIDED_NOGPS: 'GUIDED_NOGPS'}
-#: PX4 flavour: heartbeat custom_mode (main << 16 | sub << 24) of each internal mode,
-#: OFFBOARD flown as the internal GUIDED_NOGPS (attitude targets, thrust as thrust).
-PX4_MODES = {STABILIZE: 7 << 16, ACRO: 5 << 16, LAND: (4 << 16) | (6 << 24),
-             GUIDED_NOGPS: 6 << 16}
-PX4_NAMES = {STABILIZE: 'STABILIZED', ACRO: 'ACRO', LAND: 'AUTO.LAND', GUIDED_NOGPS: 'OFFBOARD'}
+#: The firmware of each ``autopilot``.
+FIRMWARES = {'ardupilot': ardupilot.ArduPilotFirmware, 'px4': px4.Px4Firmware}
 FORCE_MAGIC = 21196
 _AF = Airframe()
 _CP = ardupilot.CopterParams()
@@ -231,191 +218,103 @@ class VehicleConfig:
     seed: int = _DEFAULT['seed']
 
 
-def firmware_from_values(values):
-    """
-    Return the (CopterParams, Airframe) of validated vehicle parameter ``values``.
-
-    PX4 flavour: its OFFBOARD attitude setpoints carry the normalized thrust, without
-    angle boost (``guid_options`` 8, ``atc_angle_boost`` off), and its offboard-loss
-    rule replaces GUID_TIMEOUT.
-    """
-    px4 = values['autopilot'] == 'px4'
-    centred = ardupilot.RcChannel(values['rc_min'], values['rc_trim'], values['rc_max'],
-                                  values['rc_dead_zone'])
-    throttle = ardupilot.RcChannel(values['rc_min'], values['rc_min'], values['rc_max'],
-                                   values['throttle_dead_zone'])
-    for name, ch in (('roll/pitch', centred), ('throttle', throttle)):
-        if not ch.low < ch.trim + ch.dead_zone < ch.high and name != 'throttle':
-            raise ParamError(f'{name}: rc_trim and rc_dead_zone do not fit in rc_min..rc_max')
-        if not ch.low + ch.dead_zone < ch.high:
-            raise ParamError(f'{name}: the dead zone covers rc_min..rc_max')
-    params = ardupilot.CopterParams(
-        roll=centred, pitch=centred, throttle=throttle,
-        mot_thst_hover=values['mot_thst_hover'], angle_max_cd=values['angle_max_deg'] * 100.0,
-        acro_trainer=values['acro_trainer'],
-        guid_options=ardupilot.THRUST_AS_THRUST if px4 else values['guid_options'],
-        guid_timeout=5.0 if px4 else values['guid_timeout'], fs_options=values['fs_options'],
-        atc_angle_boost=not px4)
-    return params, Airframe.from_values(values)
+def _reads(path, what):
+    """Return a read-only property of ``self.<path>`` (dotted), documented as ``what``."""
+    return property(operator.attrgetter(path), doc=f'Return {what}.')
 
 
 class Vehicle:
-    """The simulated autopilot and plant, stepped by the caller's clock."""
+    """The simulated autopilot and airframe behind a link, stepped by the caller's clock."""
 
-    ROLL, PITCH, THROTTLE = 1, 2, 3   #: RCMAP defaults
-
-    def __init__(self, config, firmware, sim_config, link, now=0.0):
+    def __init__(self, config, make_firmware, sim_config, link, now=0.0):
+        """``make_firmware(body, host)``: the firmware (``firmware.Firmware``) for the body."""
         self.config = config
-        params, airframe = firmware
-        self.copter = ardupilot.ArduCopter(params, airframe)
-        self.copter.mode = ACRO if config.mode == 'acro' else STABILIZE
-        self.copter.land_speed = config.land_speed
-        self.px4 = config.autopilot == 'px4'
-        self._last_setpoint = None   #: when the last SET_ATTITUDE_TARGET arrived
         self.sim = sim_config
         self.link = link
         self.h = 1.0 / config.loop_rate_hz
         self.boot = now
         self.now = now
-        self.failsafe = ''
         self.statustexts = []
-        self.accepted_overrides = 0
-        self.rejected_overrides = 0
         self.commands = []           #: (time, command id, result) of each COMMAND_LONG
-        self.override_log = deque(maxlen=10000)   #: (time, sender system id, 18 values)
         self.param_requests = 0
-        self._pending = deque()      #: (apply time, channel, pwm or 0)
-        self._overrides = {}         #: channel -> (pwm, time set)
-        self._rc_lost_since = None
         self._intervals = {}         #: message name -> interval [s]
         self._last_sent = {}
         self._physics_time = now
+        self.events = deque(maxlen=10000)   #: (time, kind, detail): what the firmware saw
         self._rng = random.Random(config.seed)   #: the gust's and the telemetry noise's
         self.body = Body(config, sim_config, self._rng)
-        self._landed_since = None
-        self.events = deque(maxlen=10000)   #: (time, kind, detail): what the firmware saw
-        self._override_live = False
+        self.firmware = make_firmware(self.body, self)
 
-    def _event(self, now, kind, detail=''):
-        """Record what reaches the firmware: each frame, mode change and RC loss."""
-        self.events.append((now, kind, detail))
+    # ---------------------------------------------- what the runner and tests read
 
-    @property
-    def armed(self):
-        """Whether the motors are armed."""
-        return self.copter.armed
+    copter = _reads('firmware.copter', "the firmware's flight controller (ardupilot.ArduCopter)")
+    plant = _reads('body.plant', "the airframe's plane motion (pvtol_sim.plant.Plant)")
+    armed = _reads('firmware.copter.armed', 'whether the motors are armed')
+    mode = _reads('firmware.copter.mode', "the flight controller's mode number")
+    failsafe = _reads('firmware.failsafe', "the failsafe in force ('' none)")
+    accepted_overrides = _reads('firmware.rc.accepted', 'RC_CHANNELS_OVERRIDE taken')
+    rejected_overrides = _reads('firmware.rc.rejected', 'RC_CHANNELS_OVERRIDE refused')
+    override_log = _reads('firmware.rc.log', 'overrides taken: (time, sender, 18 values)')
 
-    @property
-    def mode(self):
-        """Return the firmware's flight mode number."""
-        return self.copter.mode
-
-    @property
-    def plant(self):
-        """Return the airframe's plane motion (``pvtol_sim.plant.Plant``)."""
-        return self.body.plant
-
-    def ahrs_attitude(self):
-        """Return the (roll, pitch) [rad, FRD] the autopilot believes: true plus its bias."""
-        return self.body.ahrs_attitude()
+    def rc(self, channel, now):
+        """Return the PWM of ``channel`` in force at ``now``: override, receiver, or None."""
+        return self.firmware.rc.pwm(channel, now)
 
     def cross_state(self):
         """Return the cross-plane (position, velocity, roll) [m, m/s, rad]."""
         return self.body.cross_state()
 
-    # ------------------------------------------------------------- RC input
+    # ------------------------------------------------- what the firmware sends
 
-    def rc(self, channel, now):
-        """Return the PWM of ``channel`` in force at ``now``: override, receiver, or None."""
-        pwm = self._override_in_force(channel, now)
-        return self._receiver(channel) if pwm is None else pwm
+    def log_event(self, now, kind, detail=''):
+        """Record what reaches the firmware: each frame, mode change and RC loss."""
+        self.events.append((now, kind, detail))
 
-    def _override_in_force(self, channel, now):
-        """Return the override PWM of ``channel`` not yet expired (RC_OVERRIDE_TIME), or None."""
-        self._apply_pending(now)
-        entry = self._overrides.get(channel)
-        timeout = self.config.rc_override_time
-        if entry is None or timeout == 0.0:
-            return None
-        pwm, t = entry
-        if timeout > 0.0 and now - t >= timeout:
-            return None
-        return pwm
-
-    def _receiver(self, channel):
-        """Return the radio's PWM of ``channel`` with nobody on the sticks, or None."""
-        if not self.config.rc_receiver:
-            return None
-        p = self.copter.params
-        return {self.ROLL: p.roll.trim, self.PITCH: p.pitch.trim,
-                self.THROTTLE: p.throttle.low}.get(channel)
-
-    def _apply_pending(self, now):
-        while self._pending and self._pending[0][0] <= now + 1e-12:
-            t, channel, pwm = self._pending.popleft()
-            if pwm == 0:
-                self._overrides.pop(channel, None)
-            else:
-                self._overrides[channel] = (pwm, t)
-
-    def _override(self, msg, now):
-        cfg = self.config
-        if msg.get_srcSystem() != cfg.gcs_system_id \
-                or msg.target_system not in (0, cfg.system_id):
-            self.rejected_overrides += 1
-            return
-        self.accepted_overrides += 1
-        values = tuple(getattr(msg, f'chan{i}_raw') for i in range(1, 19))
-        throttle = values[self.THROTTLE - 1]
-        if throttle != 65535:
-            self._event(now, 'release' if throttle == 0 else 'override')
-        self.override_log.append((now, msg.get_srcSystem(), values))
-        for i, value in enumerate(values, start=1):
-            if i <= 8:
-                if value == 65535:
-                    continue
-                pwm = value
-            else:
-                if value in (0, 65535):
-                    continue
-                pwm = 0 if value == 65534 else value
-            self._pending.append((now + cfg.rc_latency, i, pwm))
-
-    # ------------------------------------------------------------- commands
-
-    def _text(self, text, severity=mavlink.MAV_SEVERITY_INFO):
+    def statustext(self, text, severity=mavlink.MAV_SEVERITY_INFO):
+        """Send a STATUSTEXT (and keep its text)."""
         self.statustexts.append(text)
         self.link.send(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
 
+    # ---------------------------------------------------------------- dispatch
+
+    def poll(self, now):
+        """Hand every message that has arrived to the firmware."""
+        self.now = now
+        firmware = self.firmware
+        for msg, address in self.link.receive():
+            kind = msg.get_type()
+            if kind == 'RC_CHANNELS_OVERRIDE':
+                firmware.rc_override(msg, now)
+                if msg.get_srcSystem() == self.config.gcs_system_id:
+                    self.link.pin(address)
+            elif kind == 'COMMAND_LONG':
+                self._command(msg, now)
+            elif kind == 'PARAM_REQUEST_READ':
+                self._param(msg)
+            elif kind == 'SET_ATTITUDE_TARGET':
+                if self._for_us(msg):
+                    self.log_event(now, 'target')
+                    firmware.attitude_target(msg, now)
+            elif kind == 'MANUAL_CONTROL':
+                if msg.target in (0, self.config.system_id):
+                    firmware.manual_control(msg, now)
+
+    def _for_us(self, msg):
+        return msg.target_system in (0, self.config.system_id)
+
     def _command(self, msg, now):
-        if msg.target_system not in (0, self.config.system_id):
+        if not self._for_us(msg):
             return
         c = msg.command
-        accepted = mavlink.MAV_RESULT_ACCEPTED
-        denied = mavlink.MAV_RESULT_DENIED
+        firmware = self.firmware
         if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = self._arm(msg.param1 > 0.5, msg.param2 == FORCE_MAGIC, now)
+            result = firmware.arm_command(msg.param1 > 0.5, msg.param2 == FORCE_MAGIC, now)
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            names = {mavlink.MAVLINK_MSG_ID_ATTITUDE: 'ATTITUDE',
-                     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 'LOCAL_POSITION_NED',
-                     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 'EXTENDED_SYS_STATE'}
-            name = names.get(int(msg.param1)) if math.isfinite(msg.param1) else None
-            if name is None or not math.isfinite(msg.param2):
-                result = mavlink.MAV_RESULT_UNSUPPORTED
-            else:
-                interval = msg.param2 * 1e-6
-                if interval > 0.0:
-                    self._intervals[name] = interval
-                else:
-                    self._intervals.pop(name, None)
-                result = accepted
-        elif c == mavlink.MAV_CMD_DO_SET_MODE and self.px4:
-            result = self._px4_set_mode(msg, now)
+            result = self._set_interval(msg)
         elif c == mavlink.MAV_CMD_DO_SET_MODE:
-            mode = int(msg.param2) if math.isfinite(msg.param2) else -1
-            result = accepted if self._set_mode(mode, 'GCS') else denied
+            result = firmware.mode_command(msg, now)
         elif c == mavlink.MAV_CMD_NAV_LAND:
-            result = accepted if self._set_mode(LAND, 'GCS') else denied
+            result = firmware.land_command(now)
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         self.commands.append((now, c, result))
@@ -426,16 +325,9 @@ class Vehicle:
         if isinstance(name, bytes):
             name = name.decode('ascii', errors='replace')
         name = name.rstrip('\x00')
-        if msg.target_system not in (0, self.config.system_id):
+        if not self._for_us(msg):
             return
-        values = self.copter.params.param_values((self.ROLL, self.PITCH, self.THROTTLE))
-        values['MAV_GCS_SYSID'] = float(self.config.gcs_system_id)
-        values['RC_OVERRIDE_TIME'] = self.config.rc_override_time
-        if self.px4:
-            p = self.copter.params
-            values = {'MPC_THR_HOVER': p.mot_thst_hover,
-                      'MPC_MAN_TILT_MAX': p.angle_max_cd / 100.0,
-                      'COM_OF_LOSS_T': self.config.com_of_loss_t}
+        values = self.firmware.param_values()
         if name not in values:
             return
         self.param_requests += 1
@@ -444,158 +336,33 @@ class Vehicle:
             name.encode('ascii'), values[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names),
             names.index(name)))
 
-    def _set_mode(self, mode, why):
-        if mode not in MODE_NAMES:
-            return False
-        if mode != self.copter.mode:
-            self.copter.set_mode(mode, self.ahrs_attitude())
-            name = (PX4_NAMES if self.px4 else MODE_NAMES)[mode]
-            self._text(f'Mode {name} ({why})')
-            self._event(self.now, 'mode', f'{name} ({why})')
-        return True
-
-    def _px4_set_mode(self, msg, now):
-        """PX4's DO_SET_MODE: param2 main mode, param3 sub mode; OFFBOARD needs a stream."""
-        if not (math.isfinite(msg.param2) and math.isfinite(msg.param3)):
-            return mavlink.MAV_RESULT_DENIED
-        main, sub = int(msg.param2), int(msg.param3)
-        wanted = (main << 16) | (sub << 24 if main == 4 else 0)
-        mode = {v: k for k, v in PX4_MODES.items()}.get(wanted)
-        if mode is None:
-            return mavlink.MAV_RESULT_UNSUPPORTED
-        if mode == GUIDED_NOGPS and not self._stream_alive(now):
-            self._text('Switching to Offboard is currently not available',
-                       mavlink.MAV_SEVERITY_CRITICAL)
-            return mavlink.MAV_RESULT_DENIED
-        self._set_mode(mode, 'GCS')
-        return mavlink.MAV_RESULT_ACCEPTED
-
-    def _stream_alive(self, now):
-        return (self._last_setpoint is not None
-                and now - self._last_setpoint <= self.config.com_of_loss_t)
-
-    def _arm(self, arm, force, now):
-        copter = self.copter
-        if not arm:
-            if not copter.armed:
-                return mavlink.MAV_RESULT_ACCEPTED
-            if not (force or self.body.on_ground()):
-                self._text('Disarm: vehicle is flying', mavlink.MAV_SEVERITY_WARNING)
-                return mavlink.MAV_RESULT_DENIED
-            copter.armed = False
-            self._text('Disarming motors')
-            return mavlink.MAV_RESULT_ACCEPTED
-        if copter.armed:
-            return mavlink.MAV_RESULT_ACCEPTED
-        if copter.mode == LAND:
-            self._text('Arm: Mode not armable', mavlink.MAV_SEVERITY_WARNING)
-            return mavlink.MAV_RESULT_DENIED
-        if copter.mode in ardupilot.GUIDED_MODES or self.px4:   # GCS arming, no stick checks
-            return self._armed()
-        throttle = self.rc(self.THROTTLE, now)
-        if throttle is None:
-            self._text('PreArm: no RC input (throttle)', mavlink.MAV_SEVERITY_WARNING)
-            return mavlink.MAV_RESULT_DENIED
-        if ardupilot.throttle_control_in(copter.params.throttle, throttle) > 0:
-            self._text('Arm: Throttle too high', mavlink.MAV_SEVERITY_WARNING)
-            return mavlink.MAV_RESULT_DENIED
-        return self._armed()
-
-    def _armed(self):
-        self.copter.armed = True
-        self.failsafe = ''
-        self._rc_lost_since = None
-        self._text('Arming motors')
-        return mavlink.MAV_RESULT_ACCEPTED
-
-    # ------------------------------------------------------------------ loop
-
-    def poll(self, now):
-        """Handle every message that has arrived."""
-        self.now = now
-        for msg, address in self.link.receive():
-            kind = msg.get_type()
-            if kind == 'RC_CHANNELS_OVERRIDE':
-                self._override(msg, now)
-                if msg.get_srcSystem() == self.config.gcs_system_id:
-                    self.link.pin(address)
-            elif kind == 'COMMAND_LONG':
-                self._command(msg, now)
-            elif kind == 'PARAM_REQUEST_READ':
-                self._param(msg)
-            elif kind == 'SET_ATTITUDE_TARGET':
-                if msg.target_system in (0, self.config.system_id):
-                    self._last_setpoint = now
-                    self._event(now, 'target')
-                    self.copter.set_attitude_target(
-                        msg.type_mask, tuple(msg.q),
-                        (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
-                        msg.thrust)
-
-    def _rc_inputs(self, now):
-        """Return (roll, pitch, throttle) PWM in force, handling the radio failsafe."""
-        throttle = self.rc(self.THROTTLE, now)
-        copter = self.copter
-        live = self._override_in_force(self.THROTTLE, now) is not None
-        if self._override_live and not live and self.THROTTLE in self._overrides:
-            self._event(now, 'override_expired',
-                        f'RC_OVERRIDE_TIME {self.config.rc_override_time:g} s')
-        self._override_live = live
-        if self.px4:             # no RC ever: PX4 has no RC loss to act on; offboard loss
-            if copter.mode == GUIDED_NOGPS and copter.armed and not self._stream_alive(now):
-                self.failsafe = 'offboard'
-                self._set_mode(LAND, 'Offboard loss')
-            return (None, None, None)
-        if throttle is None and copter.armed and copter.mode != LAND:
-            if self._rc_lost_since is None:
-                self._rc_lost_since = now
-                self._event(now, 'rc_lost', 'no RC input (overrides gone, no receiver)')
-            if now - self._rc_lost_since >= self.config.rc_fs_timeout \
-                    and self.failsafe != 'radio':
-                self.failsafe = 'radio'
-                if copter.mode in ardupilot.GUIDED_MODES \
-                        and copter.params.fs_options & ardupilot.CONTINUE_IF_GUIDED:
-                    self._text('Radio Failsafe - Continuing Guided Mode',
-                               mavlink.MAV_SEVERITY_WARNING)
-                else:
-                    self._set_mode(LAND, 'Radio Failsafe')
-        elif throttle is not None:
-            self._rc_lost_since = None
-            if self.failsafe == 'radio':
-                self.failsafe = ''
-        return (self.rc(self.ROLL, now), self.rc(self.PITCH, now), throttle)
-
-    def _physics(self, t):
-        copter = self.copter
-        vz = self.body.climb_rate()
-        rates = self.body.rates()
-        if copter.mode == LAND and copter.armed:
-            if not self.body.on_ground():
-                self._landed_since = None
-            elif self._landed_since is None:
-                self._landed_since = t
-            elif t - self._landed_since > 1.0:    # the land detector's second
-                copter.armed = False
-                self._landed_since = None
-                self._text('Land complete: disarmed')
-        hover = copter.airframe.hover_throttle
-
-        def climb_throttle(climb):     # the climb-rate controller (LAND, guided)
-            return hover * (1.0 + 2.0 * (climb - vz) / frames.GRAVITY)
-        rc = self._rc_inputs(t)
-        thrust, pitch_acc, roll_acc = copter.update(self.h, rc, self.ahrs_attitude(), rates,
-                                                    climb_throttle)
-        if not (math.isfinite(thrust) and math.isfinite(pitch_acc) and math.isfinite(roll_acc)):
-            thrust, pitch_acc, roll_acc = 0.0, 0.0, 0.0
-        self.body.advance(self.h, thrust, pitch_acc, roll_acc)
+    # -------------------------------------------------------------------- loop
 
     def step(self, now):
         """Advance the firmware and physics to ``now``; send the heartbeat and telemetry due."""
         self.now = now
         while self._physics_time + self.h <= now + 1e-9:
             self._physics_time += self.h
-            self._physics(self._physics_time)
+            thrust, pitch_acc, roll_acc = self.firmware.step(self._physics_time, self.h)
+            self.body.advance(self.h, thrust, pitch_acc, roll_acc)
         self._send_due(now)
+
+    # --------------------------------------------------------------- telemetry
+
+    def _set_interval(self, msg):
+        """SET_MESSAGE_INTERVAL: param1 the message id, param2 the interval [us]."""
+        names = {mavlink.MAVLINK_MSG_ID_ATTITUDE: 'ATTITUDE',
+                 mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 'LOCAL_POSITION_NED',
+                 mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 'EXTENDED_SYS_STATE'}
+        name = names.get(int(msg.param1)) if math.isfinite(msg.param1) else None
+        if name is None or not math.isfinite(msg.param2):
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        interval = msg.param2 * 1e-6
+        if interval > 0.0:
+            self._intervals[name] = interval
+        else:
+            self._intervals.pop(name, None)
+        return mavlink.MAV_RESULT_ACCEPTED
 
     def _due(self, name, interval, now):
         last = self._last_sent.get(name)
@@ -617,10 +384,9 @@ class Vehicle:
                     | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
             if self.armed:
                 base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            autopilot, custom_mode = self.firmware.heartbeat()
             self.link.send(mavlink.MAVLink_heartbeat_message(
-                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4 if self.px4
-                else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base,
-                PX4_MODES[self.mode] if self.px4 else self.mode,
+                mavlink.MAV_TYPE_QUADROTOR, autopilot, base, custom_mode,
                 mavlink.MAV_STATE_ACTIVE if self.armed
                 else mavlink.MAV_STATE_STANDBY, 3))
         x, vx, z, vz, pitch, rate = self.plant.ros_state()
@@ -630,17 +396,15 @@ class Vehicle:
         interval = self._intervals.get('ATTITUDE')
         an = cfg.attitude_noise
         if interval is not None and self._due('ATTITUDE', interval, now):
-            roll, pitch_frd = self.ahrs_attitude()
+            roll, pitch_frd = self.body.ahrs_attitude()
             self.link.send(mavlink.MAVLink_attitude_message(
                 boot_ms, roll + self._noise(an), pitch_frd + self._noise(an), yaw,
                 roll_rate + self._noise(an), pitch_rate + self._noise(an), 0.0))
         interval = self._intervals.get('EXTENDED_SYS_STATE')
         if interval is not None and self._due('EXTENDED_SYS_STATE', interval, now):
-            landed = self.body.on_ground() and (
-                not self.armed or self.copter.output < 0.5 * self.copter.airframe.hover_throttle)
             self.link.send(mavlink.MAVLink_extended_sys_state_message(
-                mavlink.MAV_VTOL_STATE_MC, mavlink.MAV_LANDED_STATE_ON_GROUND if landed
-                else mavlink.MAV_LANDED_STATE_IN_AIR))
+                mavlink.MAV_VTOL_STATE_MC, mavlink.MAV_LANDED_STATE_ON_GROUND
+                if self.firmware.landed() else mavlink.MAV_LANDED_STATE_IN_AIR))
         interval = self._intervals.get('LOCAL_POSITION_NED')
         if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
@@ -676,14 +440,16 @@ def vehicle_params(paths=(), overrides=None):
 
 
 def make_vehicle(values, sim, link=None, now=0.0):
-    """Build a Vehicle (and its link from ``values['url']`` unless given)."""
-    firmware = firmware_from_values(values)
+    """Build a Vehicle with the firmware of ``values['autopilot']`` (and its link unless given)."""
+    firmware = FIRMWARES[values['autopilot']]
+    params = firmware.copter_params(values)
     config = build(VehicleConfig, VEHICLE_PARAMS, values)
     if link is None:
         key = load_signing_key(values['signing_key_file'], values['signing_key_env'])
         link = MavlinkLink(values['url'], config.system_id, config.component_id,
                            signing_key=key)
-    return Vehicle(config, firmware, sim, link, now)
+    make_firmware = functools.partial(firmware, config, params, Airframe.from_values(values))
+    return Vehicle(config, make_firmware, sim, link, now)
 
 
 def build_parser():
@@ -736,7 +502,7 @@ def main(args=None):
         return 2
     print(f'mavlink_vehicle: system {vehicle.config.system_id} on {values["url"]}, '
           f'GCS {vehicle.config.gcs_system_id}, '
-          f'{(PX4_NAMES if vehicle.px4 else MODE_NAMES)[vehicle.mode]}', file=sys.stderr)
+          f'{vehicle.firmware.NAMES[vehicle.mode]}', file=sys.stderr)
     began = time.monotonic()
     rebooted = opts.reboot_after <= 0.0
     log = None

@@ -11,4 +11,14 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""The PVTOL plant of the paper, model (1)-(2), its sensors, and the embedded runner."""
+"""
+The PVTOL plant of the paper, model (1)-(2), and what flies it in simulation.
+
+- the plant: model, plant (with its sensors), params (the pvtol_sim node's table);
+- the embedded runner (runner, ``python -m pvtol_sim``), its stepper and the sim node;
+- the batch simulator (batch) and the robustness sweeps (``python -m pvtol_sim.analysis``);
+- the MAVLink vehicle simulator: mavlink_vehicle (the wiring: parameters, link, dispatch,
+  telemetry, event log, command line), the firmwares ardupilot and px4 (in the shape of
+  firmware), airframe (the SITL quad's constants and physics); mavlink_runner (the
+  bridge and the vehicle in lockstep) and figures.
+"""

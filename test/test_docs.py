@@ -240,8 +240,8 @@ def namespace():
 def node_parameters():
     """Each node's name and the names of its parameters, from the parameter tables."""
     from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME as BRIDGE
-    from pvtol_control.nodes.params import (CONTROLLER_PARAMS, NODE_NAME as CONTROLLER,
-                                            SIM_NODE_NAME, SIM_PARAMS)
+    from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME as CONTROLLER
+    from pvtol_sim.params import NODE_NAME as SIM_NODE_NAME, SIM_PARAMS
     return {name: {spec.name for spec in specs}
             for name, specs in ((CONTROLLER, CONTROLLER_PARAMS), (SIM_NODE_NAME, SIM_PARAMS),
                                 (BRIDGE, BRIDGE_PARAMS))}

@@ -30,9 +30,9 @@ import tempfile
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME as BRIDGE_NODE
 from pvtol_control.nodes.params import CONTROLLER_PARAMS
 from pvtol_control.nodes.params import NODE_NAME as CONTROLLER_NODE
-from pvtol_control.nodes.params import SIM_NODE_NAME, SIM_PARAMS
 from pvtol_control.nodes.paramspec import load_params_file, ParamError, validate
 from pvtol_control.nodes.supervisor import ControllerSupervisor
+from pvtol_sim.params import NODE_NAME as SIM_NODE_NAME, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
 

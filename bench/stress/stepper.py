@@ -18,7 +18,7 @@ Fuzz the sim's ``SimStepper``: command, tick and reconfigure with hostile values
 Every sample out is checked: finite, and stamped in order and not ahead of sim time.
 """
 
-from pvtol_control.nodes.params import SIM_PARAMS
+from pvtol_sim.params import SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
 

@@ -111,7 +111,7 @@ class SitlWind:
         return self.air
 
     def _turbulence(self, dt, turb, rng):
-        """The turbulence of ``dt`` s of SITL steps, drawn at this step (see the docstring)."""
+        """Return the turbulence of ``dt`` s of SITL steps, drawn at once (see the docstring)."""
         steps = max(dt * SITL_RATE_HZ, 1e-9)
         decay = IIR_COEF ** steps
         # the vertical speed: the same first-order process, sampled every dt

@@ -419,4 +419,5 @@ def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
     out = capsys.readouterr().out
     assert '"final_z"' in out and '"flight"' in out
     header = (tmp_path / 'm.csv').read_text().splitlines()[0]
-    assert header.startswith('t,x,z') and header.endswith('throttle_pwm,pitch_pwm,roll_pwm,hover')
+    assert header.startswith('t,x,z') and header.endswith(
+        'throttle_pwm,pitch_pwm,roll_pwm,hover,attitude_pitch,wind_along,wind_across')

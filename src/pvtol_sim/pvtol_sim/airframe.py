@@ -25,16 +25,22 @@ libraries/SITL/SIM_Multicopter.cpp, SIM_Frame.cpp), measured on SITL:
   (``pvtol_sim.plant.Plant``, the pvtol_sim section: initial state, coupling), and
   around it what SITL's quad showed: on the ground it stands on its legs, the attitude
   held level and the vehicle in place; taking off it creeps through a ``ground_zone``
-  before it flies free; in the air a linear drag slows the horizontal motion and the
-  climb; roll moves it across the plane, pushed by a small constant
-  ``cross_disturbance`` and a random walk ``cross_gust``; and the attitude the
+  before it flies free, held in place there as SITL's quad is (in 3 m/s of wind it
+  moved 2 cm while it crept, then 0.3 m as it leapt out); in the air the drag acts on
+  its velocity through the air; roll moves it across the plane, pushed by a small
+  constant ``cross_disturbance`` and a random walk ``cross_gust``; and the attitude the
   autopilot believes (its AHRS) is off the true one by a small bias.
 
-Wind: none yet.  SITL's wind model (SIM_WIND_SPD, _DIR, _TURB, _T, ...; facts.md;
-libraries/SITL/SIM_Aircraft.cpp) belongs in ``Body``: the drag would act on the
-velocity through the air instead of over the ground (``Body.advance``), and the
-cross-plane gust (``Body._gust_step``) is its stand-in until then.  Nothing here knows
-a firmware or a MAVLink message.
+Drag and wind are SITL's (libraries/SITL/SIM_Frame.cpp ``Frame::calculate_forces``,
+SIM_Motor.cpp, SIM_Aircraft.cpp): the air's velocity over the vehicle (``wind``,
+SIM_WIND_*) is taken off its own, the difference turned into the body frame, and on
+each body axis the rotors' momentum drag ``drag`` (``vertical_drag`` on z) times
+sqrt(thrust / weight) (SITL's is proportional to the square root of each motor's
+thrust) and the body's quadratic drag ``quadratic_drag`` |v| v act against it.  So a
+wind pushes the vehicle, a vehicle leaning into it feels air through its rotors (less
+thrust), and the drag of a still vehicle in 3 m/s of wind is 0.241 * 3 + 0.0336 * 9 =
+1.03 m/s^2, a lean of 6.0 degrees, as SITL's default quad.  Nothing here knows a
+firmware or a MAVLink message.
 """
 
 from dataclasses import dataclass
@@ -42,6 +48,7 @@ import math
 
 from pvtol_control.core import frames
 from pvtol_sim.plant import Plant
+from pvtol_sim.wind import SitlWind, WindConfig
 
 
 @dataclass(frozen=True)
@@ -81,16 +88,19 @@ class Body:
     The vehicle in the world, stepped by the caller with the motors' thrust and torques.
 
     ``config`` carries the vehicle parameters of the airframe (drag, vertical_drag,
-    ground_zone, ground_spring, ground_damping, cross_disturbance, cross_gust,
-    ahrs_pitch_bias_deg, ahrs_roll_bias_deg); ``sim_config`` the plant's
-    (``pvtol_sim.plant.SimConfig``); ``rng`` the seeded random stream of the gust (the
-    vehicle's telemetry noise draws from the same stream, so a run repeats exactly).
+    quadratic_drag, wind_*, yaw, ground_zone, ground_spring, ground_damping,
+    cross_disturbance, cross_gust, ahrs_pitch_bias_deg, ahrs_roll_bias_deg);
+    ``sim_config`` the plant's (``pvtol_sim.plant.SimConfig``); ``rng`` the seeded random
+    stream of the gust and the turbulence (the vehicle's telemetry noise draws from the
+    same stream, so a run repeats exactly).
     """
 
     def __init__(self, config, sim_config, rng):
         self.config = config
         self.plant = Plant(sim_config)
         self._rng = rng
+        self.wind = SitlWind(wind_config(config))
+        self.time = 0.0              #: since boot [s] (SITL's wind starts 5 s after it)
         self._cross = [0.0, 0.0]     #: cross-plane position, velocity [m, m/s]
         self._roll = [0.0, 0.0]      #: roll, roll rate [rad, rad/s] (FRD)
         self._gust = 0.0
@@ -125,11 +135,13 @@ class Body:
         """
         Advance ``h`` s with ``thrust`` / weight and the angular accelerations [rad/s^2, FRD].
 
-        The plane motion by model (2); then the ground, the drag (over the ground: no
-        wind yet) and the ground zone's creep; then the cross-plane axis.
+        The plane motion by model (2); then the ground, the drag through the air and the
+        ground zone's creep; then the cross-plane axis.
         """
         _, _, z, _, pitch, _ = self.plant.ros_state()
         roll = self._roll[0]
+        self.time += h
+        drag = self._drag(h, thrust, z)
         u1 = thrust * math.cos(roll)
         self.u = (u1, -pitch_acc)
         self.plant.command(self.plant.t, u1, -pitch_acc)
@@ -143,21 +155,24 @@ class Body:
             self._roll = [0.0, 0.0]
             self._creeping = True
         else:
-            vxp *= math.exp(-cfg.drag * h)
-            vyp *= math.exp(-cfg.vertical_drag * h)
+            vxp -= drag[0] * h / frames.GRAVITY          # x_p = -x / g, y_p = z / g
+            vyp -= drag[2] * h / frames.GRAVITY          # drag[2] is down, y_p up
             height = yp * frames.GRAVITY
-            if self._creeping and height < cfg.ground_zone:
-                # SITL's quad creeps off the ground before it flies free (measured)
+            creeping = self._creeping and height < cfg.ground_zone
+            if creeping:
+                # SITL's quad creeps off the ground before it flies free (measured), held
+                # in place meanwhile: in 3 m/s of wind it moved 2 cm while it crept
                 vyp -= (cfg.ground_spring * height + cfg.ground_damping * vyp
                         * frames.GRAVITY) * h / frames.GRAVITY
+                vxp = 0.0
             else:
                 self._creeping = False
         self.plant.state = (xp, vxp, yp, vyp, th, w)
         # the cross-plane axis: roll tilts the thrust across the plane
         self._gust_step(h)
-        if airborne:
+        if airborne and not (self._creeping and yp * frames.GRAVITY < cfg.ground_zone):
             accel = (frames.GRAVITY * thrust * math.sin(roll) * math.cos(pitch)
-                     + cfg.cross_disturbance + self._gust - cfg.drag * self._cross[1])
+                     + cfg.cross_disturbance + self._gust + drag[1])
             self._roll[1] += roll_acc * h
             self._roll[0] += self._roll[1] * h
             self._cross[1] += accel * h
@@ -165,7 +180,37 @@ class Body:
         else:
             self._cross[1] = 0.0
 
+    def _drag(self, h, thrust, z):
+        """
+        Return the drag's acceleration (forward, right, down) [m/s^2] in the plane's frame.
+
+        SITL's: on the velocity through the air, per body axis (see the module docstring).
+        """
+        cfg = self.config
+        _, vx, _, vz, pitch, _ = self.plant.ros_state()
+        north, east, down = self.wind.step(self.time, h, max(z, 0.0), self.on_ground(),
+                                           self._rng)
+        c, s = math.cos(cfg.yaw), math.sin(cfg.yaw)
+        air = (vx - (north * c + east * s), self._cross[1] - (-north * s + east * c),
+               -vz - down)                   # the vehicle through the air: fwd, right, down
+        # body axes (FRD) in the plane's frame, yaw 0: R = Ry(theta) Rx(phi), theta nose up
+        theta, phi = -pitch, self._roll[0]
+        ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+        rot = ((ct, st * sp, st * cp), (0.0, cp, -sp), (-st, ct * sp, ct * cp))
+        body = [sum(rot[i][j] * air[i] for i in range(3)) for j in range(3)]   # R^T air
+        momentum = math.sqrt(max(thrust, 0.0))
+        coef = (cfg.drag * momentum, cfg.drag * momentum, cfg.vertical_drag * momentum)
+        force = [-(k * v + cfg.quadratic_drag * abs(v) * v) for k, v in zip(coef, body)]
+        return tuple(sum(rot[i][j] * force[j] for j in range(3)) for i in range(3))
+
     def _gust_step(self, h):
         """Advance the cross-plane gust, a random walk that fades over 20 s (no SITL wind)."""
         self._gust += self.config.cross_gust * math.sqrt(h) * self._rng.gauss(0.0, 1.0)
         self._gust *= math.exp(-h / 20.0)
+
+
+def wind_config(config):
+    """Return the wind.WindConfig of the vehicle parameters ``wind_*`` (SIM_WIND_*)."""
+    return WindConfig(speed=config.wind_speed, direction=config.wind_direction,
+                      turbulence=config.wind_turbulence, tc=config.wind_tc,
+                      wind_type=config.wind_type, type_alt=config.wind_type_alt)

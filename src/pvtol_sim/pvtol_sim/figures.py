@@ -22,7 +22,8 @@ the ArduCopter SITL test and ``python -m pvtol_sim --backend mavlink`` all print
   step (or the end), and ``max_z`` over the whole flight;
 - ``drift_x``, ``drift_y``: the largest horizontal distance from the take-off point
   along and across the plane, from ``settled`` seconds on until the first step;
-- ``max_pitch_deg``: the largest |pitch| of the whole flight;
+- ``max_pitch_deg``: the largest |pitch| of the whole flight, the autopilot's own
+  (``attitude_pitch``: the pitch the controller sees has the wind's lean taken off);
 - ``pitch_pwm_std``: the standard deviation of the pitch channel's PWM over the same
   window as ``z_error`` (a limit cycle shows here); absent when no PWM was sent (the
   attitude-target interface);
@@ -53,7 +54,7 @@ def flight_figures(rows, setpoint, steps=(), window=15.0, settled=20.0, step_tim
         'max_z': max(rows['z']),
         'drift_x': max((abs(rows['x'][i] - x0) for i in hold), default=math.nan),
         'drift_y': max((abs(rows['y'][i] - y0) for i in hold), default=math.nan),
-        'max_pitch_deg': math.degrees(max(abs(p) for p in rows['pitch'])),
+        'max_pitch_deg': math.degrees(max(abs(p) for p in _attitude_pitch(rows))),
         'hover_estimate': rows['hover'][before[-1]] if before else math.nan,
     }
     if pwm or not hold:
@@ -64,6 +65,12 @@ def flight_figures(rows, setpoint, steps=(), window=15.0, settled=20.0, step_tim
         out['step_error'] = abs(rows['x'][after[0]] - xs) if after else math.nan
         out['step_max_error'] = max((abs(rows['x'][i] - xs) for i in after), default=math.nan)
     return out
+
+
+def _attitude_pitch(rows):
+    """Return the autopilot's pitch where the rows have it, else the plane's pitch."""
+    pitch = [p for p in rows.get('attitude_pitch', ()) if math.isfinite(p)]
+    return pitch or rows['pitch']
 
 
 #: The acceptance bounds of the real-autopilot issue, by figure.
@@ -77,4 +84,49 @@ def failures(figures, bounds=None):
     for name, bound in (bounds or BOUNDS).items():
         if name in figures and not figures[name] <= bound:
             out.append(f'{name} {figures[name]:.3f} > {bound:g}')
+    return out
+
+
+#: The acceptance bounds of flying in wind (issue 16), by figure.
+WIND_BOUNDS = {'x_error': 0.1, 'drift_y': 0.3, 'z_error': 0.1, 'max_pitch_deg': 15.0,
+               'step_error': 0.1, 'wind_error': 0.5}
+TURBULENCE_BOUNDS = {'x_error': 0.25, 'x_max': 1.0, 'z_error': 0.15}
+GUST_BOUNDS = {'gust_max': 1.5, 'gust_back': 20.0}
+
+
+def wind_figures(rows, setpoint, steps=(), wind=None, gust_time=None, window=15.0,
+                 settled=20.0):
+    """
+    Return the figures of a flight in wind: those of ``flight_figures`` and more.
+
+    - ``x_error``: mean |x - x_d| over the ``window`` s before the first step, and
+      ``x_max``, the largest |x - x_d| from ``settled`` s until then;
+    - ``wind_error``: at the end of that window, |shown wind speed - ``wind``| [m/s]
+      (the bridge's estimate along and across, as /diagnostics shows it);
+    - after a gust at ``gust_time``: ``gust_max``, the largest |x - x_d| from then
+      until the first step, and ``gust_back``, how long after the gust x stays within
+      0.3 m of x_d for good (inf if never).
+    """
+    out = flight_figures(rows, setpoint, steps, window, settled)
+    t = rows['t']
+    first_step = min((s[0] for s in steps), default=t[-1])
+    xd = setpoint[0]
+    before = [i for i, ti in enumerate(t) if first_step - window <= ti <= first_step]
+    hold = [i for i, ti in enumerate(t) if settled <= ti <= first_step]
+    out['x_error'] = statistics.fmean(abs(rows['x'][i] - xd) for i in before) if before \
+        else math.nan
+    out['x_max'] = max((abs(rows['x'][i] - xd) for i in hold), default=math.nan)
+    if wind is not None and before:
+        i = before[-1]
+        shown = math.hypot(rows['wind_along'][i], rows['wind_across'][i])
+        out['wind_error'] = abs(shown - wind)
+    if gust_time is not None:
+        after = [i for i, ti in enumerate(t) if gust_time <= ti <= first_step]
+        out['gust_max'] = max((abs(rows['x'][i] - xd) for i in after), default=math.nan)
+        back = math.inf
+        for i in reversed(after):
+            if abs(rows['x'][i] - xd) > 0.3:
+                break
+            back = t[i] - gust_time
+        out['gust_back'] = back
     return out

@@ -42,7 +42,12 @@ from pvtol_sim.runner import COLUMNS
 #: Columns of a MAVLink run: the runner's, then the cross-plane position [m], the PWM
 #: sent on throttle, pitch and roll [us] (nan when not an override) and the hover
 #: estimate.
-MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover')
+#: ``pitch`` is the vehicle's true pitch with the simulator, else the pitch the controller
+#: sees (the tilt model (2) needs: drag and wind taken off); ``attitude_pitch`` is the
+#: autopilot's own (ATTITUDE, ROS sign); ``wind_along``, ``wind_across`` the bridge's
+#: wind estimate [m/s] (nan while it does not drive).
+MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover',
+                             'attitude_pitch', 'wind_along', 'wind_across')
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
 
@@ -65,12 +70,15 @@ def _pwm(sent, channel):
 
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
-                     setpoint_steps=(), progress=None, flight_mode=None, log=None):
+                     setpoint_steps=(), progress=None, flight_mode=None, log=None,
+                     sim_param_steps=()):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
     ``bridge_values``/``vehicle_values`` override parameters (e.g. the URLs, so a relay
-    can sit between the two).  ``setpoint_steps``: (time [s], x, z) setpoint changes.
+    can sit between the two).  ``setpoint_steps``: (time [s], x, z) setpoint changes;
+    ``sim_param_steps``: (time [s], name, value) of SITL's SIM_WIND_* set on the vehicle
+    simulator then, as a PARAM_SET to SITL would (a gust).
     ``progress(t, bridge, now)`` is called once a second, ``log(line)`` at each step of the
     handshake.  ``flight_mode`` ('STABILIZE',
     'ACRO') is requested before arming, and waited for.  Returns (rows, bridge, vehicle);
@@ -117,6 +125,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         t0 = clock.now()
         steps = int(round(duration * physics))
         schedule = sorted(setpoint_steps)
+        sim_schedule = sorted(sim_param_steps)
         last_progress = -math.inf
         m = bridge.mapping
         for i in range(steps + 1):
@@ -129,6 +138,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
             while schedule and schedule[0][0] <= t:
                 flight.controller.set_setpoint(schedule[0][1], schedule[0][2])
                 schedule.pop(0)
+            while vehicle is not None and sim_schedule and sim_schedule[0][0] <= t:
+                _, name, value = sim_schedule.pop(0)
+                if not vehicle.set_sim_param(name, value):
+                    raise ValueError(f'{name} is not a SIM_WIND_* parameter of the simulator')
             u = flight.control(now, t)
             if enable and not flight.enabled:
                 flight.enable(now)
@@ -145,7 +158,9 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
             row = (t, x, z, pitch, rate, u.u1 if u else math.nan, u.u2 if u else math.nan,
                    u.vx_est if u else math.nan, u.vz_est if u else math.nan, vx, vz, y,
                    _pwm(sent, m.throttle.number), _pwm(sent, m.pitch.number),
-                   _pwm(sent, m.roll.number), bridge.hover.hover(now))
+                   _pwm(sent, m.roll.number), bridge.hover.hover(now),
+                   -bridge.attitude.pitch if bridge.attitude else math.nan,
+                   *_wind(bridge))
             for name, value in zip(MAVLINK_COLUMNS, row):
                 rows[name].append(value)
             if progress is not None and t - last_progress >= 1.0:
@@ -161,6 +176,14 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         if vehicle is not None:
             vehicle.link.close()
     return rows, bridge, vehicle
+
+
+def _wind(bridge):
+    """Return the bridge's wind estimate (along, across) [m/s], nan while it does not drive."""
+    wind = bridge.adapter.wind
+    if not wind.running:
+        return math.nan, math.nan
+    return wind.wind(0)[0], wind.wind(1)[0]
 
 
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,

@@ -67,7 +67,7 @@ real time (``pvtol_sim.mavlink_runner``).  Run it alone with
 
 import argparse
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import functools
 import json
 import math
@@ -97,6 +97,19 @@ FIRMWARES = {'ardupilot': ardupilot.ArduPilotFirmware, 'px4': px4.Px4Firmware}
 FORCE_MAGIC = 21196
 _AF = Airframe()
 _CP = ardupilot.CopterParams()
+
+#: SITL's wind parameters a PARAM_SET may change in flight -> the wind.WindConfig field.
+SIM_WIND_PARAMS = {'SIM_WIND_SPD': 'speed', 'SIM_WIND_DIR': 'direction',
+                   'SIM_WIND_TURB': 'turbulence', 'SIM_WIND_TC': 'tc', 'SIM_WIND_T': 'wind_type',
+                   'SIM_WIND_T_ALT': 'type_alt'}
+
+
+def _param_name(param_id):
+    """Return a PARAM_* message's param_id as text, without its padding."""
+    if isinstance(param_id, bytes):
+        param_id = param_id.decode('ascii', errors='replace')
+    return param_id.rstrip('\x00')
+
 
 VEHICLE_PARAMS = (
     ParamSpec('url', 'udpout:127.0.0.1:14550',
@@ -147,11 +160,23 @@ VEHICLE_PARAMS = (
               -5.0, 5.0),
     ParamSpec('ahrs_roll_bias_deg', 0.05, 'the same for roll (SITL quad: +0.05) [deg]',
               -5.0, 5.0),
-    ParamSpec('drag', 0.32, 'linear drag on the horizontal velocities (SITL quad: 0.32, '
-              'fitted by calibrate to its pitch steps) [1/s]', 0.0, 10.0),
-    ParamSpec('vertical_drag', 0.3, 'linear drag on the climb rate (SITL quad: 0.30, fitted '
-              'by calibrate to +-0.5 m/s climbs; 0.36 in the decay of a 3 m/s climb) [1/s]',
-              0.0, 10.0),
+    ParamSpec('drag', 0.241, "the rotors' momentum drag on the velocity through the air, "
+              'along the body x and y axes, at hover thrust (scales with sqrt(thrust); SITL '
+              "quad: SIM_Frame's mdrag_coef 0.2 gives 0.241) [1/s]", 0.0, 10.0),
+    ParamSpec('vertical_drag', 0.241, 'the same along the body z axis (SITL applies the same '
+              'momentum drag there) [1/s]', 0.0, 10.0),
+    ParamSpec('quadratic_drag', 0.0336, "the body's drag, areaCd rho / (2 mass), per body "
+              "axis on the square of the air's speed (SITL quad: SIM_Frame's refSpd 15.08 m/s "
+              'at refAngle 45 deg) [1/m]', 0.0, 1.0),
+    ParamSpec('wind_speed', 0.0, 'SIM_WIND_SPD [m/s]', 0.0, 50.0),
+    ParamSpec('wind_direction', 180.0, 'SIM_WIND_DIR: where the wind blows from [deg, true]',
+              -360.0, 360.0),
+    ParamSpec('wind_turbulence', 0.0, 'SIM_WIND_TURB [m/s]', 0.0, 20.0),
+    ParamSpec('wind_tc', 5.0, 'SIM_WIND_TC: wind changes pass a low-pass of cutoff 1/tc '
+              '[s]', 0.0, 60.0),
+    ParamSpec('wind_type', 0, 'SIM_WIND_T: 0 scales the wind by sqrt(height / wind_type_alt) '
+              'below wind_type_alt, 1 constant with height, 2 linear in height', 0, 2),
+    ParamSpec('wind_type_alt', 60.0, 'SIM_WIND_T_ALT [m]', 0.1, 1000.0),
     ParamSpec('ground_zone', 0.13, 'height below which a vehicle that took off creeps before '
               'it flies free (SITL quad: 0.13) [m]', 0.0, 1.0),
     ParamSpec('ground_spring', 4.0, 'in the ground zone: downward pull per metre of height '
@@ -162,7 +187,11 @@ VEHICLE_PARAMS = (
               'constant acceleration across the flight plane [m/s^2]', -5.0, 5.0),
     ParamSpec('cross_gust', 0.01,
               'random walk of the cross-plane acceleration [m/s^2/sqrt(s)]', 0.0, 5.0),
-    ParamSpec('velocity_noise', 0.005, 'std of the telemetry velocity noise [m/s]', 0.0, 1.0),
+    ParamSpec('velocity_noise', 0.0024, 'std of the telemetry velocity noise (SITL hovering: '
+              '0.0024) [m/s]', 0.0, 1.0),
+    ParamSpec('velocity_noise_tc', 10.0, "correlation time of the velocity noise: SITL's EKF "
+              'velocity is smooth, 0.00016 m/s from one 40 Hz sample to the next for 0.0024 m/s '
+              'std (0: white) [s]', 0.0, 600.0),
     ParamSpec('position_noise', 0.002, 'std of the telemetry position noise [m]', 0.0, 1.0),
     ParamSpec('attitude_noise', 0.0005, 'std of the telemetry attitude noise [rad]', 0.0, 0.1),
     ParamSpec('yaw', 0.0, 'heading of the flight plane (NED yaw) [rad]', -math.pi, math.pi),
@@ -204,12 +233,20 @@ class VehicleConfig:
     ahrs_roll_bias_deg: float = _DEFAULT['ahrs_roll_bias_deg']
     drag: float = _DEFAULT['drag']
     vertical_drag: float = _DEFAULT['vertical_drag']
+    quadratic_drag: float = _DEFAULT['quadratic_drag']
+    wind_speed: float = _DEFAULT['wind_speed']
+    wind_direction: float = _DEFAULT['wind_direction']
+    wind_turbulence: float = _DEFAULT['wind_turbulence']
+    wind_tc: float = _DEFAULT['wind_tc']
+    wind_type: int = _DEFAULT['wind_type']
+    wind_type_alt: float = _DEFAULT['wind_type_alt']
     ground_zone: float = _DEFAULT['ground_zone']
     ground_spring: float = _DEFAULT['ground_spring']
     ground_damping: float = _DEFAULT['ground_damping']
     cross_disturbance: float = _DEFAULT['cross_disturbance']
     cross_gust: float = _DEFAULT['cross_gust']
     velocity_noise: float = _DEFAULT['velocity_noise']
+    velocity_noise_tc: float = _DEFAULT['velocity_noise_tc']
     position_noise: float = _DEFAULT['position_noise']
     attitude_noise: float = _DEFAULT['attitude_noise']
     yaw: float = _DEFAULT['yaw']
@@ -237,6 +274,8 @@ class Vehicle:
         self.statustexts = []
         self.commands = []           #: (time, command id, result) of each COMMAND_LONG
         self.param_requests = 0
+        self._velocity_noise_at = None
+        self._vnoise = [0.0, 0.0, 0.0]
         self._intervals = {}         #: message name -> interval [s]
         self._last_sent = {}
         self._physics_time = now
@@ -291,6 +330,8 @@ class Vehicle:
                 self._command(msg, now)
             elif kind == 'PARAM_REQUEST_READ':
                 self._param(msg)
+            elif kind == 'PARAM_SET':
+                self._param_set(msg)
             elif kind == 'SET_ATTITUDE_TARGET':
                 if self._for_us(msg):
                     self.log_event(now, 'target')
@@ -320,11 +361,25 @@ class Vehicle:
         self.commands.append((now, c, result))
         self.link.send(mavlink.MAVLink_command_ack_message(c, result))
 
+    def _param_set(self, msg):
+        """PARAM_SET of SITL's SIM_WIND_*: the wind changes in flight (as SITL's does)."""
+        name = _param_name(msg.param_id)
+        if self._for_us(msg) and self.set_sim_param(name, msg.param_value):
+            self.link.send(mavlink.MAVLink_param_value_message(
+                name.encode(), float(msg.param_value), mavlink.MAV_PARAM_TYPE_REAL32, 0, 0))
+
+    def set_sim_param(self, name, value):
+        """Set one of SITL's SIM_WIND_* parameters now; False if it is not one (or bad)."""
+        field = SIM_WIND_PARAMS.get(name)
+        if field is None or not math.isfinite(value):
+            return False
+        wind = self.body.wind
+        wind.config = replace(wind.config, **{field: int(value) if field == 'wind_type'
+                                              else float(value)})
+        return True
+
     def _param(self, msg):
-        name = msg.param_id
-        if isinstance(name, bytes):
-            name = name.decode('ascii', errors='replace')
-        name = name.rstrip('\x00')
+        name = _param_name(msg.param_id)
         if not self._for_us(msg):
             return
         values = self.firmware.param_values()
@@ -375,6 +430,19 @@ class Vehicle:
     def _noise(self, std):
         return self._rng.gauss(0.0, std) if std > 0.0 else 0.0
 
+    def _velocity_noise(self, now):
+        """Return the telemetry velocity noise (x, y, z) now: ``velocity_noise`` correlated."""
+        cfg = self.config
+        tc, last = cfg.velocity_noise_tc, self._velocity_noise_at
+        self._velocity_noise_at = now
+        if tc <= 0.0 or last is None:
+            self._vnoise = [self._noise(cfg.velocity_noise) for _ in range(3)]
+            return self._vnoise
+        decay = math.exp(-max(now - last, 0.0) / tc)
+        step = cfg.velocity_noise * math.sqrt(1.0 - decay * decay)
+        self._vnoise = [n * decay + self._noise(step) for n in self._vnoise]
+        return self._vnoise
+
     def _send_due(self, now):
         cfg = self.config
         boot_ms = int((now - self.boot) * 1000.0) & 0xFFFFFFFF
@@ -408,9 +476,10 @@ class Vehicle:
         interval = self._intervals.get('LOCAL_POSITION_NED')
         if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
-            pn, vn = cfg.position_noise, cfg.velocity_noise
+            pn = cfg.position_noise
             x, yc, z = x + self._noise(pn), yc + self._noise(pn), z + self._noise(pn)
-            vx, vyc, vz = vx + self._noise(vn), vyc + self._noise(vn), vz + self._noise(vn)
+            nx, ny, nz = self._velocity_noise(now)
+            vx, vyc, vz = vx + nx, vyc + ny, vz + nz
             self.link.send(mavlink.MAVLink_local_position_ned_message(
                 boot_ms, x * c - yc * s, x * s + yc * c, -z, vx * c - vyc * s,
                 vx * s + vyc * c, -vz))

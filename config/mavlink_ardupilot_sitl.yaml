@@ -3,6 +3,7 @@
 # STABILIZE: gain 1.017 (1: ANGLE_MAX right), tau 0.150 s and 0.011 s, delay 0.040 s, residual 0.061 deg -> lead1 0.201 s, lead2 0.0089 s^2
 # horizontal: drag 0.297 /s (residual 0.024 m/s^2 over the tests); hover attitude pitch +0.032 deg, roll +0.047 deg (residual 0.003 and 0.004 m/s^2, 778 samples before the tests)
 # vertical: hover throttle output 0.3603, drag 0.243 /s, thrust delay 0.00 s, residual 0.023 m/s^2 (1290 samples)
+# quadratic_drag 0.0154 /m is not fitted: with horizontal_drag it matches SITL's quad's own drag (SIM_Frame: 0.241 v + 0.0336 v^2 m/s^2) at 3 m/s; it only turns the wind estimate into m/s
 # ACRO: gain 1.034 (1: ACRO_RP_RATE and expo right), levelling 1.041 /s (level_gain 1 in force), lag 0.044 s, delay 0.010 s, residual 0.089 deg -> rate_lead 0.054 s
 /**/pvtol_bridge:
   ros__parameters:
@@ -29,6 +30,7 @@
     level_gain: 1.0
     profile: ardupilot
     horizontal_drag: 0.29676
+    quadratic_drag: 0.0154
     hover_pitch: 0.00056413
     hover_roll: 0.00082628
     hover_seed: 0.36035

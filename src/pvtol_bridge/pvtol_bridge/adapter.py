@@ -27,6 +27,14 @@ a real vehicle, each its own pure module:
 - ``wind``: the steady horizontal force of the wind (and trim), cancelled with tilt
   along the plane and across it (outside the paper).
 
+Just after lift-off, and when the bridge is enabled in the air (a safety pilot's
+start), the hover estimate stops the climb before u1 is passed on (``hover``); the
+motion along the plane is stopped the same way: until the climb is stopped and the
+vehicle moves along the plane slower than ``ARREST_SPEED``, the reference pitch is
+steered to the tilt that brakes it, atan(-``ARREST_GAIN`` vx / g), and the
+controller's u2 waits (its slow law would take tens of seconds to stop a vehicle
+the wind carried at 1 m/s).
+
 It turns one command (u1, u2) into what the autopilot is asked, in the autopilot's
 terms: sticks (``sticks``: throttle through the autopilot's curve, pitch and roll)
 for the RC override and MANUAL_CONTROL paths, or setpoints (``setpoints``: roll and
@@ -42,7 +50,7 @@ from pvtol_bridge import rc_mapping
 from pvtol_bridge.attitude import ANGLE, AxisModel, bounded, DIRECT, hold_stick, hold_target
 from pvtol_bridge.attitude import PitchAdapter, RATE
 from pvtol_bridge.crossaxis import CrossAxisConfig, CrossAxisHold
-from pvtol_bridge.hover import HoverConfig, HoverEstimator
+from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
 from pvtol_bridge.telemetry import PlaneTelemetry
 from pvtol_bridge.wind import WindConfig, WindEstimator
 
@@ -85,8 +93,8 @@ class AdapterConfig:
                         drag_compensation=p['drag_compensation']),
             CrossAxisConfig(enabled=p['out_of_plane_hold'], kp=p['out_of_plane_kp'],
                             kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']),
-            WindConfig(enabled=p['wind_estimation'], drag=drag, drift=p['wind_drift'],
-                       tilt_limit=p['wind_tilt_limit'] * p['angle_max']))
+            WindConfig(enabled=p['wind_estimation'], drag=drag, quadratic=p['quadratic_drag'],
+                       drift=p['wind_drift'], tilt_limit=p['wind_tilt_limit'] * p['angle_max']))
 
     def model(self, mapping):
         """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
@@ -95,6 +103,12 @@ class AdapterConfig:
     def roll_model(self, mapping):
         """Return the roll AxisModel of ``mapping``: the pitch's, the hover roll its trim."""
         return replace(self.model(mapping), trim=self.hover_roll)
+
+
+ARREST_GAIN = 1.0                       #: [1/s] braking along the plane after lift-off
+ARREST_SPEED = 0.1                      #: [m/s] below this the controller's u2 takes over
+ARREST_MAX = 10.0                       #: [s] the longest the arrest along the plane lasts
+ARREST_TILT = math.radians(10.0)        #: the largest braking tilt
 
 
 def _clamp(value, low=-1.0, high=1.0):
@@ -119,6 +133,10 @@ class VehicleAdapter:
         self.wind = WindEstimator(config.wind)
         self.mapping = None         #: angle, rate or direct while driving
         self.probe_input = None     #: a core.ProbeInput while ``calibrate`` flies a test
+        self.arresting = False      #: braking the motion along the plane (see the docstring)
+        self._arrest_since = None
+        self._compensated_at = None
+        self._lag = [(0.0, 0.0), (0.0, 0.0)]
 
     def configure(self, config):
         """Take new settings (a parameter change, or the autopilot's values read)."""
@@ -151,13 +169,14 @@ class VehicleAdapter:
         pos = tel.position
         self.hover.start(now, seed, on_ground, -pos.down, -pos.v_down)
         self.wind.start(now, tel.velocity(), self._tilts())
-        self._compensate()
+        self._compensate(now, follow=True)
+        self.arresting, self._arrest_since = False, None
 
     def stop(self):
         """Stop driving (a failsafe): the estimates stop, no probe input survives."""
         self.hover.stop()
         self.wind.stop()
-        self._compensate()
+        self._compensate(None, follow=True)
         self.mapping = None
         self.probe_input = None
 
@@ -165,24 +184,70 @@ class VehicleAdapter:
         tel = self.telemetry
         return tel.tilt_along(), tel.tilt_across(self.config.hover_roll)
 
-    def _compensate(self):
-        """Hand the wind's force the bounded tilt cancels to the telemetry."""
-        self.telemetry.force = (self.wind.compensated(0), self.wind.compensated(1))
+    def _compensate(self, now, follow=False):
+        """
+        Hand the wind's force the bounded tilt cancels to the telemetry (``force``).
+
+        ``force_seen`` follows it with the attitude loop's lag (lead1 of the pitch model,
+        at least 0.05 s); ``follow``: at once (a start from a vehicle already leaning).
+        """
+        tel = self.telemetry
+        estimate = (self.wind.compensated(0), self.wind.compensated(1))
+        last, self._compensated_at = self._compensated_at, now
+        if follow or last is None or now is None or now <= last:
+            if follow:
+                tel.force = tel.force_seen = estimate
+                tel.force_seen_rate = (0.0, 0.0)
+                self._lag = [estimate, estimate]
+            return
+        tel.force = estimate      # at once: a gust is stopped only if it is met at once
+        # the calibrated loop 1 / ((tau1 s + 1)(tau2 s + 1)), lead1 = tau1 + tau2 and
+        # lead2 = tau1 tau2 (attitude: ``angle``; the rate model's lag is lead1 alone)
+        m = self.pitch.model
+        disc = max(m.lead1 * m.lead1 - 4.0 * m.lead2, 0.0)
+        taus = (max(0.5 * (m.lead1 + math.sqrt(disc)), 0.02),
+                max(0.5 * (m.lead1 - math.sqrt(disc)), 0.01))
+        value = tel.force
+        for i, tau in enumerate(taus):
+            k = 1.0 - math.exp(-(now - last) / tau)
+            self._lag[i] = tuple(s + (f - s) * k for s, f in zip(self._lag[i], value))
+            value = self._lag[i]
+        tel.force_seen = value
+        tel.force_seen_rate = tuple((a - b) / taus[1] for a, b in zip(*self._lag))
 
     def measure(self, now, pose):
         """Let the hover and wind estimates learn from a PoseSample taken while driving."""
         tel = self.telemetry
         tilt = math.acos(_clamp(tel.cos_tilt()))
         self.hover.measure(now, pose.z, pose.vz, tilt)
-        self.wind.measure(now, tel.velocity(), self._tilts(), learn=self.hover.airborne)
-        self._compensate()
+        # the wind is learnt on the ground too: there the vehicle stands still and level,
+        # which teaches little, but in the ground zone before lift-off it drifts free
+        self.wind.measure(now, tel.velocity(), self._tilts())
+        self._compensate(now)
+        self._arrest_step(now)
+
+    def _arrest_step(self, now):
+        """Start the arrest along the plane with the hover's; end it once the motion stopped."""
+        if self.hover.arresting and self._arrest_since is None:
+            self.arresting, self._arrest_since = True, now
+        if self.arresting and not self.hover.arresting \
+                and (abs(self.telemetry.velocity()[0]) < ARREST_SPEED
+                     or now - self._arrest_since > ARREST_MAX):
+            self.arresting = False
+
+    def _u2(self, u2):
+        """Return the controller's u2, or while arresting the u2 that brakes (see docstring)."""
+        if not self.arresting:
+            return u2
+        vx = self.telemetry.velocity()[0]
+        target = max(-ARREST_TILT, min(ARREST_TILT, math.atan(-ARREST_GAIN * vx / GRAVITY)))
+        return 16.0 * (target - self.pitch.theta) - 8.0 * self.pitch.rate
 
     def _cross_angle(self, airborne):
         """Return the out-of-plane hold's roll [rad, autopilot sign], or None (off, ground)."""
         y, vy = self.telemetry.cross()
-        if not airborne:
-            self.cross.reset(y)
-            return None
+        if not airborne:        # the hold's target stays where the bridge was enabled:
+            return None         # a take-off in wind drifts before lift-off, and comes back
         if not self.config.cross.enabled:
             return None
         hold = self.cross.step(y, vy)
@@ -190,10 +255,15 @@ class VehicleAdapter:
 
     def thrust_output(self, now, u1, boost):
         """
-        Return the throttle output [0, 1] that gives the body thrust u1 of model (2).
+        Return the throttle output [0, 1] that gives the vertical thrust of model (2).
 
-        u1 = 1 is the hover estimate's throttle (with the climb drag's term); ``boost``:
-        the autopilot divides the output by cos(tilt) itself, so it is multiplied here.
+        u1 = 1 is the hover estimate's throttle (with the climb drag's term).  Model (2)
+        tilts u1 by the pitch the controller sees, so its vertical thrust is
+        u1 cos(plane_pitch); the vehicle leans further (the drag and the wind the
+        bridge cancels, the out-of-plane hold's roll: 6 degrees in 3 m/s of wind, whose
+        0.6 % of thrust would leave the paper's soft altitude law 1.5 m low), so the
+        thrust is scaled by cos(plane_pitch) / cos(tilt) to give that vertical thrust.
+        ``boost``: the autopilot divides the output by cos(tilt) itself.
         """
         tel = self.telemetry
         thrust = self.hover.thrust(now, u1, -tel.position.v_down)
@@ -201,7 +271,8 @@ class VehicleAdapter:
         if test is not None and test.thrust_scale is not None:
             thrust *= test.thrust_scale
         cos_tilt = tel.cos_tilt()
-        out = thrust * self.hover.hover(now) * (cos_tilt if boost else 1.0)
+        vertical = thrust * math.cos(tel.plane_pitch()) * self.hover.hover(now)
+        out = vertical if boost else vertical / max(cos_tilt, 0.5)
         out = min(max(out, 0.0), 1.0)
         self.hover.command(now, out if boost else out * cos_tilt)
         return out
@@ -221,7 +292,7 @@ class VehicleAdapter:
             pitch = _clamp(test.pitch_stick)
             self.pitch.reset(tel.plane_pitch(), tel.plane_pitch_rate())
         elif airborne:
-            pitch = self.pitch.step(dt, u2, tel.plane_pitch(),
+            pitch = self.pitch.step(dt, self._u2(u2), tel.plane_pitch(),
                                     *tel.tilt_offset(self.pitch.theta))
         else:
             pitch = self.pitch.hold(tel.plane_pitch(), tel.plane_pitch_rate())
@@ -245,7 +316,7 @@ class VehicleAdapter:
         tel = self.telemetry
         airborne = self.hover.airborne
         if airborne:
-            pitch = self.pitch.target(dt, u2, tel.plane_pitch(),
+            pitch = self.pitch.target(dt, self._u2(u2), tel.plane_pitch(),
                                       *tel.tilt_offset(self.pitch.theta))
         else:
             self.pitch.hold(tel.plane_pitch(), tel.plane_pitch_rate())
@@ -265,7 +336,7 @@ class VehicleAdapter:
 
     def status(self, now):
         """Return the adapter's state for /diagnostics."""
-        status = {'pitch_reference': self.pitch.theta,
+        status = {'arrest': self.arresting, 'pitch_reference': self.pitch.theta,
                   'pitch_reference_limited': self.pitch.limited,
                   'out_of_plane_roll': self.cross.angle}
         status.update(self.hover.status(now))

@@ -23,9 +23,12 @@ was enabled, with a bounded lean angle:
 
     roll = clamp(-(kp e + kd v) / g, -max_angle, max_angle)
 
-with e, v the cross-plane position error [m] and velocity [m/s].  kp 0.3 1/s^2 and kd
-1.0 1/s give a well damped 0.55 rad/s loop, slow next to the attitude loop and fast
-enough for a slight breeze.  ``max_angle`` (5 degrees) bounds what it can ever ask.
+with e, v the cross-plane position error [m] and velocity [m/s].  kp 0.6 1/s^2 and kd
+1.2 1/s give a 0.77 rad/s loop damped 0.77, slow next to the attitude loop; a steady
+wind across is the wind estimate's to cancel (``wind``: its tilt is added to this
+one), so this loop only brings the vehicle back, e.g. after a take-off in wind drifted
+it sideways before lift-off (3 m/s across: 5 m, back within 0.3 m in 8 s).
+``max_angle`` (5 degrees) bounds what it can ever ask.
 Positive roll is right wing down (FRD), which accelerates toward +cross-plane.
 Turned off (``out_of_plane_hold: false``), the bridge leaves the roll channel to the
 radio, for a pilot who holds that axis.
@@ -44,8 +47,8 @@ class CrossAxisConfig:
     """Gains and bound of the out-of-plane hold."""
 
     enabled: bool = True
-    kp: float = 0.3                       #: [1/s^2]
-    kd: float = 1.0                       #: [1/s]
+    kp: float = 0.6                       #: [1/s^2]
+    kd: float = 1.2                       #: [1/s]
     max_angle: float = math.radians(5.0)  #: [rad]
 
     def __post_init__(self):

@@ -80,7 +80,7 @@ class HoverConfig:
     drag_compensation: bool = True  #: add vertical_drag vz / g to u1 (model (2) has none)
     gate: float = 5.0             #: innovations beyond this many sigma teach nothing
     accel_noise: float = 0.2      #: [m/s^2/sqrt(Hz)] unmodelled vertical acceleration
-    drift: float = 0.005          #: [1/sqrt(s)] random walk of b, relative
+    drift: float = 0.05           #: [1/sqrt(s)] random walk of b, relative
     velocity_noise: float = 0.02  #: [m/s] of the measured vz
     initial_std: float = 0.1      #: relative std of the seed (in the air) or of lift-off
     freeze_tilt: float = math.radians(35.0)

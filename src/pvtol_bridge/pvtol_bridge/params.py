@@ -129,7 +129,7 @@ HOVER_PARAMS = (
     ParamSpec('hover_search_rate', 0.04,
               'and rises by this fraction of hover_throttle per second until lift-off [1/s]',
               0.005, 0.5),
-    ParamSpec('hover_drift', 0.005,
+    ParamSpec('hover_drift', 0.05,
               'random walk of the hover estimate, relative [1/sqrt(s)]', 0.0001, 1.0),
     ParamSpec('thrust_delay', 0.05, 'from the throttle sent to the thrust [s]', 0.0, 0.5),
     ParamSpec('vertical_drag', 0.3, "the rotors' drag on the climb rate (a quad's: 0.3 or so; "
@@ -145,8 +145,8 @@ CROSS_AXIS_PARAMS = (
     ParamSpec('out_of_plane_hold', True,
               'hold the axis across the flight plane with the roll channel (outside the '
               'paper); off leaves roll to the radio'),
-    ParamSpec('out_of_plane_kp', 0.3, 'out-of-plane hold: position gain [1/s^2]', 0.01, 5.0),
-    ParamSpec('out_of_plane_kd', 1.0, 'out-of-plane hold: velocity gain [1/s]', 0.01, 10.0),
+    ParamSpec('out_of_plane_kp', 0.6, 'out-of-plane hold: position gain [1/s^2]', 0.01, 5.0),
+    ParamSpec('out_of_plane_kd', 1.2, 'out-of-plane hold: velocity gain [1/s]', 0.01, 10.0),
     ParamSpec('out_of_plane_max_angle', math.radians(5.0),
               'out-of-plane hold: largest roll it asks [rad]', math.radians(0.5),
               math.radians(20.0)),
@@ -161,7 +161,11 @@ WIND_PARAMS = (
               'the compensating tilt stays within this fraction of angle_max (ANGLE_MAX); '
               'beyond it /diagnostics warns that the wind is more than the bridge can hold',
               0.05, 0.9),
-    ParamSpec('wind_drift', 0.1,
+    ParamSpec('quadratic_drag', 0.0,
+              "the body's drag on the square of the air's speed, to show the wind in m/s "
+              "(SITL's quad: 0.0336, from its SIM_Frame; 0: linear drag only) [1/m]",
+              0.0, 1.0),
+    ParamSpec('wind_drift', 2.0,
               'random walk of the estimated force: how fast it follows a gust '
               '[m/s^2/sqrt(s)]', 0.005, 2.0),
 )

@@ -25,8 +25,12 @@ horizontal_drag vx + f, f the steady force of the wind ``wind`` estimates), so w
 drag compensation the controller sees the tilt that gives the same acceleration
 without drag and wind, atan(tan(tilt) - (horizontal_drag vx - f) / g), and the
 command paths add the difference back when they send the pitch (``tilt_offset``).
-``force`` holds the part of f (along, across) the bridge cancels (0 while it does
-not drive).
+``force`` holds the part of f (along, across) the bridge cancels now (0 while it does
+not drive): the setpoints add its tilt.  ``force_seen`` is the same passed through the
+attitude loop's lag: the vehicle leans into a new estimate only that fast, and the
+controller, shown the pitch less ``force_seen``'s tilt, sees no pitch step it did not
+ask for (less ``force``'s, a gust would show it a pitch of -6 degrees for as long as
+the vehicle takes to lean).
 
 Each sample is stamped with the time the autopilot took it (its ``time_boot_ms`` on
 the caller's clock, ``timesync.BootClock``).  Pure: time is an argument.
@@ -104,6 +108,8 @@ class PlaneTelemetry:
         self.yaw0 = None                         #: the heading held since the first enable
         self.boot_clock = BootClock()            #: the autopilot's time_boot_ms on our clock
         self.force = (0.0, 0.0)                  #: the wind's force cancelled [m/s^2]
+        self.force_seen = (0.0, 0.0)             #: the same as the vehicle follows it
+        self.force_seen_rate = (0.0, 0.0)        #: and its rate [m/s^3]
 
     def configure(self, trim, horizontal_drag):
         """Take a new trim [rad] and drag [1/s] (calibration or parameter change)."""
@@ -168,23 +174,22 @@ class PlaneTelemetry:
         if self.attitude is None:
             return 0.0
         tilt = self.tilt_along()
-        return tilt - self._offset_tilt(tilt)
+        return tilt - self._offset_tilt(tilt, self.force_seen[0])
 
     def plane_pitch_rate(self):
-        """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the drag tilt's."""
+        """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the offset's."""
         if self.attitude is None:
             return 0.0
-        rate = -self.attitude.pitch_rate
+        rate = -self.attitude.pitch_rate + self.force_seen_rate[0] / GRAVITY
         c = self.horizontal_drag
         if not c:
             return rate
         # d/dt atan(c vx / g) ~ c x'' / g, and model (2) gives x'' = g tan(plane_pitch)
         return rate - c * math.tan(max(-1.0, min(1.0, self.plane_pitch())))
 
-    def _offset_tilt(self, tilt):
-        """Return the part of ``tilt`` that only holds the drag and the wind's force."""
+    def _offset_tilt(self, tilt, force):
+        """Return the part of ``tilt`` that only holds the drag and the wind's ``force``."""
         c = self.horizontal_drag
-        force = self.force[0]
         if (not c and not force) or self.position is None:
             return 0.0
         vx = max(-5.0, min(5.0, self.velocity()[0]))
@@ -198,7 +203,7 @@ class PlaneTelemetry:
         offset's rate follows from model (2)'s x'' = g tan(reference) (the wind's part
         changes slowly).
         """
-        return (self._offset_tilt(self.tilt_along()),
+        return (self._offset_tilt(self.tilt_along(), self.force[0]),
                 self.horizontal_drag * math.tan(reference))
 
     def tilt_along(self):

@@ -29,17 +29,23 @@ drag of the ground speed do not explain: c w for a wind w, plus trim.  A two-sta
 Kalman filter on [v, f] per axis, like the hover estimate on the vertical motion
 (``hover``): predicted with the measured tilt, corrected with each measured velocity,
 ``f`` a random walk (``drift``), so a gust is followed within seconds.  It starts from
-what it sees (``start``): a vehicle flown steadily, v' = 0, so f = c v - g tan(tilt); on
-the ground it learns nothing (``learn``).
+what it sees (``start``): a vehicle flown steadily, v' = 0, so f = c v - g tan(tilt).
+``learn`` False keeps f (the bridge learns on the ground too: there the vehicle stands
+still and level, which teaches f = 0, and in the ground zone of a take-off it drifts
+free and teaches the wind before lift-off).
 
 The bridge cancels the estimate: it adds the tilt atan(-f / g) to what it asks the
 autopilot, and takes it off the pitch the controller sees, so the controller sees
 model (2) in still air (``telemetry``, ``adapter``); the out-of-plane hold adds the
 across axis's.  That tilt is bounded (``tilt_limit``, half of ANGLE_MAX by default);
 at the bound ``limited`` says the wind is beyond what the bridge can hold, and the
-remainder is the controller's to fight, as a disturbance of model (2).  ``wind`` is f / c:
-the wind [m/s] along +x (blowing along the heading) and +y (toward the right) when the
-trim is right.  Pure: time is an argument.
+remainder is the controller's to fight, as a disturbance of model (2).  ``wind`` is the
+wind [m/s] along +x (blowing along the heading) and +y (toward the right) that pushes a
+still vehicle with f, when the trim is right: f = c w + q w |w| solved for w
+(``quadratic`` q: the body's drag, 0 for linear drag alone), shown as its mean and
+standard deviation over the last ``SHOWN_TIME`` seconds: the filter follows gusts
+within a second, so its own value moves with every gust of turbulence.  Pure: time
+is an argument.
 """
 
 from dataclasses import dataclass
@@ -48,6 +54,7 @@ import math
 from pvtol_bridge.hover import GRAVITY
 
 AXES = ('along', 'across')
+SHOWN_TIME = 5.0        #: [s] the shown wind is the mean (and std) over about this long
 
 
 @dataclass(frozen=True)
@@ -56,8 +63,9 @@ class WindConfig:
 
     enabled: bool = True
     drag: float = 0.3                       #: [1/s] c of v' = g tan(tilt) - c v + f
+    quadratic: float = 0.0                  #: [1/m] q: a wind w pushes c w + q w |w|
     tilt_limit: float = math.radians(15.0)  #: [rad] the largest compensating tilt
-    drift: float = 0.1                      #: [m/s^2/sqrt(s)] random walk of f
+    drift: float = 2.0                      #: [m/s^2/sqrt(s)] random walk of f
     accel_noise: float = 0.15               #: [m/s^2/sqrt(Hz)] unmodelled acceleration
     velocity_noise: float = 0.03            #: [m/s] of the measured velocity
     initial_std: float = 0.3                #: [m/s^2] of f at the start
@@ -70,8 +78,10 @@ class WindConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f'wind estimate: {name} must be positive, got {value!r}')
-        if not (math.isfinite(self.drag) and self.drag >= 0.0):
-            raise ValueError(f'wind estimate: drag must not be negative, got {self.drag!r}')
+        for name in ('drag', 'quadratic'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'wind estimate: {name} must not be negative, got {value!r}')
         if self.tilt_limit >= 1.2:
             raise ValueError(f'wind estimate: tilt_limit {math.degrees(self.tilt_limit):.0f} '
                              'degrees must be below 69 (wind_tilt_limit times angle_max)')
@@ -149,6 +159,7 @@ class WindEstimator:
         self.running = False
         self._t = None
         self.samples = 0
+        self._shown = [[0.0, 0.0], [0.0, 0.0]]   #: per axis: mean of w, mean of w^2
 
     def configure(self, config):
         """Take new settings; the estimate so far is kept."""
@@ -170,6 +181,7 @@ class WindEstimator:
         for axis, v, angle in zip(self.filters, velocity, tilt):
             steady = c * v - GRAVITY * math.tan(angle) if self.running else 0.0
             axis.start(v, steady if math.isfinite(steady) else 0.0)
+        self._shown = [[w, w * w] for w in (self.instant(0), self.instant(1))]
 
     def stop(self):
         """Stop estimating (the bridge stopped driving); the compensation goes to 0."""
@@ -193,6 +205,12 @@ class WindEstimator:
         for axis, v, angle in zip(self.filters, velocity, tilt):
             axis.predict(dt, GRAVITY * math.tan(angle))
             axis.correct(v, learn)
+        k = min(1.0, dt / SHOWN_TIME)
+        for i, shown in enumerate(self._shown):
+            w = self.instant(i)
+            if math.isfinite(w):
+                shown[0] += (w - shown[0]) * k
+                shown[1] += (w * w - shown[1]) * k
         self.samples += 1
 
     def force(self, i):
@@ -215,12 +233,23 @@ class WindEstimator:
         return self.running and any(abs(math.atan(self.force(i) / GRAVITY)) > limit
                                     for i in (0, 1))
 
-    def wind(self, i):
-        """Return (wind [m/s], std) of axis ``i``: f / c (nan without drag)."""
-        c = self.config.drag
+    def instant(self, i):
+        """Return the wind [m/s] of axis ``i`` now: c w + q w |w| = f solved (nan: no drag)."""
+        c, q = self.config.drag, self.config.quadratic
         if not c:
+            return math.nan
+        f = self.force(i)
+        return f / c if not q else math.copysign(
+            (math.sqrt(c * c + 4.0 * q * abs(f)) - c) / (2.0 * q), f)
+
+    def wind(self, i):
+        """Return (wind, std) [m/s] of axis ``i`` over the last ``SHOWN_TIME`` s (nan: no drag)."""
+        if not self.config.drag:
             return math.nan, math.nan
-        return self.force(i) / c, (self.filters[i].force_std / c if self.running else 0.0)
+        if not self.running:
+            return 0.0, 0.0
+        mean, square = self._shown[i]
+        return mean, math.sqrt(max(square - mean * mean, 0.0))
 
     def status(self):
         """Return the estimate's state for /diagnostics."""

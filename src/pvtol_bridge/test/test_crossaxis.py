@@ -38,7 +38,7 @@ def test_it_holds_the_axis_against_a_push_with_a_bounded_roll():
         v += a * 0.05
         y += v * 0.05
     assert abs(v) < 0.01
-    assert abs(y - 0.02 / 0.3) < 0.02                # PD: breeze / kp
+    assert abs(y - 0.02 / hold.config.kp) < 0.01     # PD: breeze / kp
     assert worst <= math.radians(5.0) + 1e-12
 
 

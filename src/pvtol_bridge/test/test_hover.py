@@ -90,7 +90,9 @@ def test_in_the_air_it_converges_from_a_wrong_seed_within_seconds(error):
     at = {round(t): h for t, h, _, _ in trace}
     assert abs(at[6] / true - 1.0) < 0.01
     assert abs(at[20] / true - 1.0) < 0.002
-    assert est.std() < 0.2 * std0 and est.std() < 0.005    # its confidence, reported
+    # its confidence, reported: the random walk (hover_drift 0.05, fast enough to take
+    # the turbulence's slow part) keeps it near 3 % however long it hovers
+    assert est.std() < 0.4 * std0 and est.std() < 0.015
     # the error it leaves the altitude law is what a2 turns into metres: 1 % ~ 2.5 m
     assert abs(plant.z - 1.5) < 0.05
 

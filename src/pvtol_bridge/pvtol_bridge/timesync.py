@@ -32,7 +32,15 @@ Rules:
 - an autopilot reboot (``time_boot_ms`` going back by more than ``reboot_jump``, or an
   offset that moves by more than that) starts the estimate afresh;
 - the window (``window`` seconds of samples) lets the estimate follow the slow drift
-  between two crystal clocks (tens of ppm: a millisecond in a minute).
+  between two crystal clocks (tens of ppm: a millisecond in a minute);
+- and a clock that runs at another *rate* than ours: PX4 SITL in lockstep with SIH
+  keeps its own time, and on a loaded machine it ran at 0.91 of real time (measured
+  2026-12-18: 22.9 s of time_boot_ms in 25.1 s), so ``arrival - boot`` grows by 9 ms
+  every 100 ms and the smallest value of a 10 s window would stamp every sample up to
+  0.9 s too old.  So the window is cut into ``bucket``-long pieces, the smallest delay
+  of each kept, and the offset is the line under those minima: its slope the least
+  squares one of the minima (the rate difference, at most ``max_skew``), placed at the
+  lowest of them; with less than ``MIN_BUCKETS`` of them, the plain minimum.
 
 Pure: times in, times out; the caller's clock is the reference (monotonic).
 """
@@ -41,24 +49,34 @@ from collections import deque
 import math
 
 
-class BootClock:
-    """Minimum-delay estimate of (our clock - the autopilot's boot clock)."""
+MIN_BUCKETS = 4           #: bucket minima needed before the rate difference is fitted
 
-    def __init__(self, window=10.0, reboot_jump=1.0):
+
+class BootClock:
+    """Minimum-delay estimate of (our clock - the autopilot's boot clock), rate included."""
+
+    def __init__(self, window=10.0, reboot_jump=1.0, bucket=0.5, max_skew=0.2):
         if not (math.isfinite(window) and window > 0.0 and reboot_jump > 0.0):
             raise ValueError('window and reboot_jump must be positive')
+        if not (0.0 < bucket <= window and 0.0 <= max_skew < 1.0):
+            raise ValueError('bucket must be in (0, window] and max_skew in [0, 1)')
         self.window = window
         self.reboot_jump = reboot_jump
-        self.offset = None            #: the estimate [s]: our time = boot time + offset
+        self.bucket = bucket
+        self.max_skew = max_skew
+        self.offset = None            #: the estimate [s] at the last sample: ours = boot + it
+        self.skew = 0.0               #: d offset / d our time: the clocks' rate difference
         self.reboots = 0
         self._last_boot = None
-        self._candidates = deque()    #: (arrival, arrival - boot), the window's minima
+        self._buckets = deque()       #: [start, arrival, smallest arrival - boot] per bucket
+        self._at = None               #: the arrival ``offset`` is for
 
     def reset(self):
         """Forget the estimate (a new vehicle, a new link)."""
         self.offset = None
+        self.skew = 0.0
         self._last_boot = None
-        self._candidates.clear()
+        self._buckets.clear()
 
     def stamp(self, arrival, boot_ms):
         """
@@ -74,18 +92,49 @@ class BootClock:
             self._restart()
         self._last_boot = boot
         delay = arrival - boot
-        if self.offset is not None and delay < self.offset - self.reboot_jump:
+        if self.offset is not None and delay < self.predict(arrival) - self.reboot_jump:
             self._restart()                  # the clock jumped: a reboot we missed
-        candidates = self._candidates
-        while candidates and candidates[-1][1] >= delay:
-            candidates.pop()                 # a monotone queue of the window's minima
-        candidates.append((arrival, delay))
-        while candidates[0][0] < arrival - self.window:
-            candidates.popleft()
-        self.offset = candidates[0][1]
-        return min(arrival, boot + self.offset)
+        buckets = self._buckets
+        if buckets and arrival - buckets[-1][0] < self.bucket:
+            if delay < buckets[-1][2]:
+                buckets[-1][1:] = [arrival, delay]
+        else:
+            buckets.append([arrival, arrival, delay])
+            while buckets[0][0] < arrival - self.window:
+                buckets.popleft()
+            self.skew = self._slope()
+        self.offset = min(d + self.skew * (arrival - a) for _, a, d in buckets)
+        self._at = arrival
+        taken = boot + self.offset                  # the line at the arrival, then at
+        taken -= self.skew * (arrival - taken)      # the moment the sample was taken
+        return min(arrival, taken)
+
+    def predict(self, arrival):
+        """Return the offset the estimate gives at ``arrival`` (None before any sample)."""
+        if self.offset is None:
+            return None
+        return self.offset + self.skew * (arrival - self._at)
+
+    def _slope(self):
+        """
+        Return the rate difference: the median slope between the complete buckets' minima.
+
+        The median of the pairwise slopes (Theil-Sen), so a bucket whose samples all came
+        late does not tilt it; 0 with fewer than ``MIN_BUCKETS``; within ``max_skew``.
+        """
+        points = [(a, d) for _, a, d in list(self._buckets)[:-1]]
+        if len(points) < MIN_BUCKETS:
+            return 0.0
+        slopes = sorted((d2 - d1) / (a2 - a1) for i, (a1, d1) in enumerate(points)
+                        for a2, d2 in points[i + 1:] if a2 > a1)
+        if not slopes:
+            return 0.0
+        n = len(slopes)
+        median = slopes[n // 2] if n % 2 else 0.5 * (slopes[n // 2 - 1] + slopes[n // 2])
+        return max(-self.max_skew, min(self.max_skew, median))
 
     def _restart(self):
         self.reboots += 1
         self.offset = None
-        self._candidates.clear()
+        self.skew = 0.0
+        self._buckets.clear()

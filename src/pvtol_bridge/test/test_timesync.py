@@ -68,3 +68,14 @@ def test_non_finite_input_gives_the_arrival():
     assert math.isnan(clock.stamp(math.nan, 100.0))
     with pytest.raises(ValueError):
         BootClock(window=0.0)
+
+
+def test_it_follows_a_clock_that_runs_slower_than_ours():
+    # PX4 SITL in lockstep with SIH on a loaded machine: 0.91 of real time (measured)
+    clock = BootClock()
+    samples = stream(clock, 0.0, 3000, drift=-0.09)             # 60 s at 50 Hz
+    late = [stamp - taken for taken, _, stamp in samples[-1500:]]
+    assert max(abs(e) for e in late) < 0.003                   # a 10 s window: 0.9 s
+    assert clock.skew == pytest.approx(0.09, abs=0.002)
+    assert all(stamp <= arrival for _, arrival, stamp in samples)
+    assert clock.reboots == 0

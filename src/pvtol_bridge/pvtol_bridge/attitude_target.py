@@ -37,9 +37,24 @@ target``, ``ModeGuided::set_angle`` and ``angle_control_run``):
 - after GUID_TIMEOUT (default 3 s) without a message the vehicle levels and holds its
   climb rate at 0; a positive thrust on the ground spools the motors and takes off.
 
-PX4 (OFFBOARD, main mode 6): the setpoint stream must be running before the switch is
-accepted and stopping it for COM_OF_LOSS_T (1 s) triggers PX4's offboard-loss action;
-its ``thrust`` is the normalized collective thrust in [0, 1], with no angle boost.
+PX4 (OFFBOARD, main mode 6; ``mavlink_receiver.cpp`` ``handle_message_set_attitude_
+target``, commander's offboard checks): accepted only with MAV_FWDEXTSP 1 and addressed
+to its system and component (or 0); every message with an attitude or body rates
+counts as the offboard stream, in any mode, and OFFBOARD is refused (the second
+COMMAND_ACK, 1) until it runs; the setpoint is flown only in OFFBOARD.  ``type_mask``
+7 flies the quaternion (mc_att_control, MC_*_P), 128 the body rates (mc_rate_control;
+a rate left NaN is not controlled at all, so all three are sent).  ``thrust`` is the
+normalized collective thrust along body z, straight to the motors' mixer: no curve,
+no angle boost, no spool cap.  The stream stopping for COM_OF_LOSS_T (1 s) triggers
+COM_OBL_RC_ACT (0: POSCTL, which needs the sticks).  And: once MANUAL_CONTROL has been
+seen while armed (the bridge arms with it), losing it for COM_RC_LOSS_T (0.5 s) is a
+failsafe in every mode with COM_RCL_EXCEPT 0, OFFBOARD included (Hold for 5 s, then
+Return).  So with PX4 this path keeps MANUAL_CONTROL alive beside the setpoints: the
+sticks centred, the throttle where it was (at minimum after arming) until OFFBOARD is
+shown, then brought to mid stick at 0.2 of its range a second (below
+COM_RC_STICK_OV's 0.3, so PX4 never takes it as a pilot's override), so that the
+POSCTL of an offboard loss holds its height.  Stopping both (release) is PX4's
+RC loss.
 
 Frames: the quaternion rotates FRD body to NED (MAVLink), built from Euler angles in
 the order yaw, pitch, roll as ArduPilot's ``Quaternion::from_euler``.
@@ -62,6 +77,7 @@ from typing import NamedTuple
 from pvtol_bridge import modes
 from pvtol_bridge.attitude import ANGLE
 from pvtol_bridge.interface import CommandPath
+from pvtol_bridge.manual_control import manual_control
 from pvtol_bridge.sender import mavlink, Sent
 
 RATES_IGNORE = 0b0000111      #: body roll, pitch and yaw rates ignored
@@ -69,6 +85,7 @@ THROTTLE_IGNORE = 0b1000000   #: bit 6
 ATTITUDE_IGNORE = 0b10000000  #: bit 7
 GUIDED_NOGPS = 20             #: ArduCopter custom mode
 GUID_OPTIONS_THRUST = 8       #: GUID_OPTIONS bit 3: thrust is thrust, not a climb rate
+KEEP_ALIVE_RATE = 0.2         #: PX4: the kept-alive throttle's motion [its range/s]
 PX4_OFFBOARD_MAIN = 6         #: PX4 main mode OFFBOARD
 PX4_OFFBOARD = PX4_OFFBOARD_MAIN << 16   #: its custom_mode in a heartbeat
 
@@ -167,6 +184,8 @@ class AttitudeTargetPath(CommandPath):
         self.offboard_lead = offboard_lead
         self._mode_asked = None        #: when the mode was last requested
         self._release_mode = None      #: the mode release asks for (the pilot's of before)
+        self._asking = False           #: ask_mode ran this tick: the mode is not shown yet
+        self._keep_z = 0.0             #: PX4: the throttle of the kept-alive MANUAL_CONTROL
 
     def refusal(self, custom_mode, read):
         """Enable needs a pilot's mode to switch from and, on ArduCopter, GUID_OPTIONS bit 3."""
@@ -179,6 +198,9 @@ class AttitudeTargetPath(CommandPath):
                     f'{allowed}')
         if self.profile == 'ardupilot':
             return guid_options_refusal(read.get('GUID_OPTIONS'))
+        fwd = read.get('MAV_FWDEXTSP')
+        if fwd is not None and fwd == 0.0:
+            return 'MAV_FWDEXTSP is 0: PX4 ignores SET_ATTITUDE_TARGET (set it to 1)'
         return ''
 
     def start(self, now, custom_mode, read):
@@ -187,6 +209,10 @@ class AttitudeTargetPath(CommandPath):
         self.drive_mode = target_mode(self.profile)
         self._mode_asked = None
         self._release_mode = None
+        self._asking = False
+        # PX4: a manual-thrust mode's mid stick would fly; ALTCTL/POSCTL's holds height
+        manual = modes.px4_main(custom_mode or 0) in (1, 5, 7)
+        self._keep_z = 0.0 if manual else 500.0
         return ANGLE if wanted == 'auto' else wanted
 
     def enabled(self, custom_mode, hover):
@@ -199,6 +225,7 @@ class AttitudeTargetPath(CommandPath):
 
     def ask_mode(self, now, waited, statustext):
         """Ask for the mode every 0.5 s (PX4: once the stream has run ``offboard_lead``)."""
+        self._asking = True
         if waited > self.mode_timeout:
             return (f'{modes.mode_name(self.profile, self.drive_mode)} not entered within '
                     f'{self.mode_timeout:g} s of enable ({statustext or "no status text"})')
@@ -228,6 +255,9 @@ class AttitudeTargetPath(CommandPath):
             value = angle_target(roll, pitch, tel.yaw0, out)
         else:
             value = rate_target(roll, pitch, yaw_hold_rate(tel.attitude.yaw, tel.yaw0), out)
+        shown, self._asking = not self._asking, False
+        if shown and self._keep_z < 500.0:
+            self._keep_z = min(500.0, self._keep_z + 1000.0 * KEEP_ALIVE_RATE * self.dt)
         return self.send(now, value, reason)
 
     def hold_level(self, now):
@@ -244,6 +274,8 @@ class AttitudeTargetPath(CommandPath):
             int(max(0.0, now) * 1000.0) & 0xFFFFFFFF, system, component,
             value.type_mask, value.q, value.body_roll_rate, value.body_pitch_rate,
             value.body_yaw_rate, value.thrust))
+        if self.profile == 'px4':       # PX4's RC: lost, it fails safe in OFFBOARD too
+            manual_control(self.sender, 0, 0, self._keep_z, 0)
         return Sent('target', (value.type_mask, *value.q, *value[2:]), reason)
 
     def begin_release(self, mode_back):
@@ -251,7 +283,13 @@ class AttitudeTargetPath(CommandPath):
         self._release_mode = mode_back if mode_back != self.drive_mode else None
 
     def release(self, custom_mode):
-        """Stop the stream; ask for the mode of before until the heartbeat shows it."""
+        """
+        Stop the stream; ask for the mode of before until the heartbeat shows it.
+
+        PX4: MANUAL_CONTROL stops too, so PX4's RC-loss rules follow (COM_RC_LOSS_T,
+        then NAV_RCL_ACT after COM_FAIL_ACT_T of Hold); a STABILIZED asked for in the
+        meantime is taken while the last sticks are younger than COM_RC_LOSS_T.
+        """
         if self._release_mode is None or custom_mode == self._release_mode:
             self._release_mode = None
             return Sent('none', (), 'released (SET_ATTITUDE_TARGET stopped)')

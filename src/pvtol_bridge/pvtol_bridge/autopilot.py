@@ -41,19 +41,81 @@ With ``command_interface: attitude_target`` GUID_OPTIONS and GUID_TIMEOUT are re
 enable is refused unless GUID_OPTIONS has bit 3 (8: the thrust field is thrust), and
 GUID_TIMEOUT is shown on /diagnostics.  ACRO_THR_MID, when positive, replaces
 MOT_THST_HOVER as the curve's mid stick in ACRO (``ModeAcro::throttle_hover``); it is
-read too.  PX4: MPC_THR_HOVER (hover_throttle)
-and MPC_MAN_TILT_MAX (angle_max, degrees).  Pure: dicts in, dicts out.
+read too.
+
+PX4 (names of main, 2026-03-02; ``PX4_STICKS`` for MANUAL_CONTROL, ``PX4_OFFBOARD``
+too with attitude targets):
+
+==================  ===========================  =========================================
+bridge parameter    autopilot parameter          conversion
+==================  ===========================  =========================================
+hover_throttle      MPC_THR_HOVER                (seed of the estimate; STABILIZED's h)
+angle_max           MPC_MAN_TILT_MAX             degrees -> rad
+rate_max            MC_ACRO_P_MAX                deg/s -> rad/s
+angle_boost         (none)                       false: PX4 never divides by cos(tilt)
+rate_expo           (none)                       0: the bridge flies only linear ACRO
+level_gain          (none)                       0: PX4's ACRO has no trainer
+==================  ===========================  =========================================
+
+The others are read for the command paths (MPC_THR_CURVE, MPC_MANTHR_MIN, MPC_THR_MAX,
+COM_SPOOLUP_TIME: PX4's throttle curve; MC_ACRO_*: ACRO's rates; COM_RC_IN_MODE:
+whether MANUAL_CONTROL counts; MAV_FWDEXTSP: whether SET_ATTITUDE_TARGET does) and to
+show on /diagnostics what PX4 does when the bridge stops (COM_RC_LOSS_T, NAV_RCL_ACT,
+COM_RCL_EXCEPT, COM_FAIL_ACT_T, COM_OF_LOSS_T, COM_OBL_RC_ACT, COM_RC_STICK_OV,
+COM_RC_OVERRIDE).  PX4 sends an integer parameter *bytewise*: the int32's four bytes in
+PARAM_VALUE's float field (``mavlink_parameters.cpp``; MAV_PROTOCOL_CAPABILITY_PARAM_
+ENCODE_BYTEWISE), so ``decode`` reads them back by ``param_type``; ArduPilot sends the
+value converted to a float.  Pure: dicts in, dicts out.
 """
 
 import math
+import struct
 
 from pvtol_control.nodes.paramspec import ParamError, validate
+
+
+#: PX4's parameters every PX4 bridge reads (the sticks' meaning, the RC-loss rules).
+PX4_STICKS = ('MPC_THR_HOVER', 'MPC_MAN_TILT_MAX', 'MPC_THR_CURVE', 'MPC_MANTHR_MIN',
+              'MPC_THR_MAX', 'COM_SPOOLUP_TIME', 'MC_ACRO_R_MAX', 'MC_ACRO_P_MAX',
+              'MC_ACRO_Y_MAX', 'MC_ACRO_EXPO', 'MC_ACRO_SUPEXPO', 'COM_RC_IN_MODE',
+              'COM_RC_LOSS_T', 'NAV_RCL_ACT', 'COM_RCL_EXCEPT', 'COM_FAIL_ACT_T',
+              'COM_RC_STICK_OV', 'COM_RC_OVERRIDE')
+#: and with ``command_interface: attitude_target`` (OFFBOARD).
+PX4_OFFBOARD = ('COM_OF_LOSS_T', 'COM_OBL_RC_ACT', 'MAV_FWDEXTSP')
+#: MAV_PARAM_TYPE -> the struct format of the integer PX4 packs bytewise into the float.
+_BYTEWISE = {1: '<B', 2: '<b', 3: '<H', 4: '<h', 5: '<I', 6: '<i'}
+
+
+def decode(profile, value, param_type):
+    """
+    Return the value a PARAM_VALUE carries: PX4's integers are sent bytewise.
+
+    ``value`` is the float field as received, ``param_type`` its MAV_PARAM_TYPE.  For
+    PX4 an integer type means the float's four bytes are the integer's (little endian,
+    the smaller types in the low bytes); ArduPilot converts integers to floats.
+    """
+    fmt = _BYTEWISE.get(param_type)
+    if profile != 'px4' or fmt is None:
+        return float(value)
+    raw = struct.pack('<f', value)
+    return float(struct.unpack(fmt, raw[:struct.calcsize(fmt)])[0])
+
+
+def encode(profile, value, param_type):
+    """Return the float field of a PARAM_VALUE/PARAM_SET for ``value`` (``decode``'s inverse)."""
+    fmt = _BYTEWISE.get(param_type)
+    if profile != 'px4' or fmt is None:
+        return float(value)
+    size = struct.calcsize(fmt)
+    raw = struct.pack(fmt, int(value)) + bytes(4 - size)
+    return struct.unpack('<f', raw)[0]
 
 
 def wanted(profile, values):
     """Return the autopilot parameter names to read for ``profile`` and the bridge ``values``."""
     if profile == 'px4':
-        return ('MPC_THR_HOVER', 'MPC_MAN_TILT_MAX')
+        extra = PX4_OFFBOARD if values.get('command_interface') == 'attitude_target' else ()
+        return PX4_STICKS + extra
     names = ['MOT_THST_HOVER', 'ANGLE_MAX', 'ATC_ANGLE_BOOST', 'ACRO_RP_RATE', 'ACRO_RP_EXPO',
              'ACRO_BAL_PITCH', 'ACRO_TRAINER', 'ACRO_THR_MID']
     if values.get('command_interface') == 'attitude_target':
@@ -70,7 +132,8 @@ def _conversions(profile, values):
     """Map autopilot name -> (bridge name, convert(read) -> value)."""
     if profile == 'px4':
         return {'MPC_THR_HOVER': ('hover_throttle', float),
-                'MPC_MAN_TILT_MAX': ('angle_max', lambda v: math.radians(v))}
+                'MPC_MAN_TILT_MAX': ('angle_max', lambda v: math.radians(v)),
+                'MC_ACRO_P_MAX': ('rate_max', lambda v: math.radians(v))}
     out = {'MOT_THST_HOVER': ('hover_throttle', float),
            'ANGLE_MAX': ('angle_max', lambda v: math.radians(v / 100.0)),
            'ATC_ANGLE_BOOST': ('angle_boost', lambda v: v != 0.0),
@@ -106,6 +169,11 @@ def apply(profile, specs, values, read):
         target, convert = conversions[name]
         proposed[target] = convert(float(f'{value:.7g}'))   # PARAM_VALUE is a float32
         sources[target] = name
+    if profile == 'px4' and read:
+        # what PX4 does not have: angle boost, ACRO's expo (refused unless 0), its trainer
+        for name, value in (('angle_boost', False), ('rate_expo', 0.0), ('level_gain', 0.0)):
+            proposed[name] = value
+            sources[name] = 'PX4 (no angle boost, linear ACRO, no trainer)'
     if profile != 'px4' and 'ACRO_TRAINER' in read and 'ACRO_BAL_PITCH' in read:
         proposed['level_gain'] = (float(read['ACRO_BAL_PITCH'])
                                   if read['ACRO_TRAINER'] != 0.0 else 0.0)

@@ -395,6 +395,8 @@ class Bridge:
             self.statustext = msg.text
         elif kind == 'COMMAND_ACK':
             self.last_ack = (msg.command, msg.result)
+        if kind in self.sticks.observes:
+            self.sticks.observe(msg, now)   # what the stick path reads of the autopilot
         return None
 
     def _heartbeat(self, msg, now):
@@ -415,8 +417,11 @@ class Bridge:
         if isinstance(name, bytes):
             name = name.decode('ascii', errors='replace')
         name = name.rstrip('\x00')
-        if name in self._params_wanted and math.isfinite(msg.param_value):
-            self.params_read[name] = float(msg.param_value)
+        if name not in self._params_wanted:
+            return
+        value = autopilot.decode(self.config.profile, msg.param_value, msg.param_type)
+        if math.isfinite(value):
+            self.params_read[name] = value
 
     # -------------------------------------------------------------- requests
 
@@ -497,20 +502,21 @@ class Bridge:
 
     def request_mode(self, name, now):
         """
-        Ask the autopilot for a flight mode (ArduCopter: STABILIZE or ACRO) while not driving.
+        Ask the autopilot for a flight mode (STABILIZE or ACRO; PX4 STABILIZED) while not driving.
 
         For a bench or SITL: on a real vehicle the pilot's mode switch decides.  Returns
-        (ok, message); the heartbeat shows when the mode is in force.
+        (ok, message); the heartbeat shows when the mode is in force (PX4's first ack
+        is always 0, its second the real answer: neither is trusted).
         """
-        wanted = {'STABILIZE': modes.COPTER_STABILIZE, 'ACRO': modes.COPTER_ACRO}
-        if self.config.profile != 'ardupilot' or name.upper() not in wanted:
+        wanted = modes.pilot_mode(self.config.profile, name)
+        if wanted is None:
             return False, f'refused: mode {name!r} (the bridge asks only for STABILIZE or ACRO)'
         if not self.link_up(now):
             return False, 'refused: no vehicle heartbeat (link down)'
         if self.enabled:
             return False, 'refused: disable first'
-        self.sender.set_mode(wanted[name.upper()])
-        return True, f'{name.upper()} requested'
+        self.sender.set_mode(wanted)
+        return True, f'{modes.mode_name(self.config.profile, wanted)} requested'
 
     def request_arm(self, on, now):
         """Arm (throttle held at minimum) or disarm; return (ok, message)."""
@@ -631,7 +637,7 @@ class Bridge:
                                    (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
                                     'LOCAL_POSITION_NED', cfg.position_rate_hz),
                                    (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-                                    'EXTENDED_SYS_STATE', 2.0)):
+                                    'EXTENDED_SYS_STATE', 2.0)) + self.sticks.streams:
             seen = self._rx.get(name)
             if seen is not None and now - seen <= max(0.5, 5.0 / rate):
                 continue

@@ -28,6 +28,7 @@ its parameters, the flight mode, and the arming.
 import math
 import time
 
+from pvtol_bridge import modes
 from pvtol_bridge.telemetry import ImuSample
 from pvtol_control.nodes.params import CONTROLLER_PARAMS
 from pvtol_control.nodes.paramspec import defaults
@@ -35,7 +36,6 @@ from pvtol_control.nodes.paramspec import defaults
 #: The age beyond which the controller ignores telemetry [s]: the controller node's
 #: ``input_timeout`` default, from its one place.
 INPUT_TIMEOUT = defaults(CONTROLLER_PARAMS)['input_timeout']
-MODES = {'STABILIZE': 0, 'ACRO': 1}
 
 
 class HandshakeError(RuntimeError):
@@ -120,7 +120,7 @@ class Flight:
         if bridge.param_error:
             raise HandshakeError(bridge.param_error)
         if flight_mode is not None:
-            wanted = MODES[flight_mode.upper()]
+            wanted = modes.pilot_mode(bridge.config.profile, flight_mode)
             asked = [-math.inf]
 
             def in_mode(t):
@@ -130,7 +130,8 @@ class Flight:
                     bridge.request_mode(flight_mode, t)
                     asked[0] = t
                 return False
-            self.handshake(f'flight mode {flight_mode.upper()}', in_mode, timeout)
+            name = modes.mode_name(bridge.config.profile, wanted)
+            self.handshake(f'flight mode {name}', in_mode, timeout)
 
     def arm(self, timeout, retry=True):
         """

@@ -44,6 +44,8 @@ class CommandPath:
     """One way of talking to the autopilot (see the module docstring)."""
 
     kind = ''           #: what ``Sent.kind`` a driving tick has
+    streams = ()        #: more streams it needs: (message id, name, rate [Hz]), ...
+    observes = ()       #: the message types it reads (``observe``)
 
     def __init__(self, profile, sender, vehicle, rate_hz):
         self.profile = profile
@@ -63,6 +65,9 @@ class CommandPath:
     def enabled(self, custom_mode, hover):
         """Return the enable message; ``hover`` says how the hover estimate starts."""
         raise NotImplementedError
+
+    def observe(self, msg, now):
+        """Read one message of a type in ``observes`` (the autopilot's own view)."""
 
     def ask_mode(self, now, waited, statustext):
         """Ask for ``drive_mode`` (not shown yet, ``waited`` s after enable); '' or why not."""

@@ -17,10 +17,14 @@ The autopilots' flight modes: their numbers, names, and what the sticks mean in 
 
 A heartbeat's ``custom_mode`` is the flight mode.  ArduCopter numbers its modes
 (``mode.h``: STABILIZE 0, ACRO 1, ALT_HOLD 2, GUIDED 4, LOITER 5, LAND 9, GUIDED_NOGPS
-20); PX4 packs its main mode into bits 16-23 and its sub mode into bits 24-31 (main: 1
-MANUAL, 2 ALTCTL, 3 POSCTL, 4 AUTO, 5 ACRO, 6 OFFBOARD, 7 STABILIZED; AUTO.LAND is main
-4, sub 6).  DO_SET_MODE (176) asks for one: param1 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-param2 the mode (PX4: param2 main, param3 sub).  Pure: numbers in, names out.
+20); PX4 packs its main mode into bits 16-23 and its sub mode into bits 24-31
+(``px4_custom_mode.h``; main: 1 MANUAL, 2 ALTCTL, 3 POSCTL, 4 AUTO, 5 ACRO, 6 OFFBOARD,
+7 STABILIZED; AUTO's sub modes: 2 TAKEOFF, 3 LOITER (Hold, also the first 5 s of a
+failsafe), 4 MISSION, 5 RTL, 6 LAND).  DO_SET_MODE (176) asks for one: param1
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 the mode (PX4: param2 main, param3 sub).
+PX4 answers it twice, 0 (accepted) from its MAVLink receiver at once and then the
+commander's real result (1, temporarily rejected, when the mode cannot run): only the
+heartbeat says which mode is in force.  Pure: numbers in, names out.
 """
 
 from pvtol_bridge.attitude import ANGLE, RATE
@@ -29,8 +33,15 @@ COPTER_STABILIZE, COPTER_ACRO, COPTER_LAND = 0, 1, 9   #: ArduCopter custom mode
 COPTER_MODES = {0: 'STABILIZE', 1: 'ACRO', 2: 'ALT_HOLD', 3: 'AUTO', 4: 'GUIDED', 5: 'LOITER',
                 6: 'RTL', 9: 'LAND', 20: 'GUIDED_NOGPS'}
 PX4_LAND = (4 << 16) | (6 << 24)   #: PX4 custom_mode AUTO.LAND
+PX4_STABILIZED, PX4_ACRO, PX4_POSCTL = 7 << 16, 5 << 16, 3 << 16   #: PX4 custom modes
 PX4_MAIN_MODES = {1: 'MANUAL', 2: 'ALTCTL', 3: 'POSCTL', 4: 'AUTO', 5: 'ACRO', 6: 'OFFBOARD',
-                  7: 'STABILIZED'}
+                  7: 'STABILIZED', 8: 'RATTITUDE', 10: 'TERMINATION'}
+PX4_AUTO_MODES = {1: 'READY', 2: 'TAKEOFF', 3: 'LOITER', 4: 'MISSION', 5: 'RTL', 6: 'LAND',
+                  8: 'FOLLOW_TARGET', 9: 'PRECLAND'}
+#: The modes a bench or SITL asks for before arming (``pilot_mode``), by profile.
+PILOT_MODES = {'ardupilot': {'STABILIZE': COPTER_STABILIZE, 'ACRO': COPTER_ACRO},
+               'px4': {'STABILIZE': PX4_STABILIZED, 'STABILIZED': PX4_STABILIZED,
+                       'ACRO': PX4_ACRO}}
 
 
 def px4_main(custom_mode):
@@ -43,7 +54,11 @@ def mode_name(profile, custom_mode):
     if custom_mode is None:
         return 'unknown'
     if profile == 'px4':
-        return PX4_MAIN_MODES.get(px4_main(custom_mode), str(custom_mode))
+        main = px4_main(custom_mode)
+        if main == 4:
+            sub = (custom_mode >> 24) & 0xFF
+            return f'AUTO.{PX4_AUTO_MODES.get(sub, sub)}'
+        return PX4_MAIN_MODES.get(main, str(custom_mode))
     return COPTER_MODES.get(custom_mode, str(custom_mode))
 
 
@@ -67,3 +82,13 @@ def set_mode_params(profile, custom_mode):
 def land_mode(profile):
     """Return the custom mode a landing vehicle shows: LAND, or PX4's AUTO.LAND."""
     return PX4_LAND if profile == 'px4' else COPTER_LAND
+
+
+def pilot_mode(profile, name):
+    """
+    Return the custom mode of a pilot's ``name`` (STABILIZE or ACRO; PX4: STABILIZED).
+
+    None if the bridge does not ask for that mode (it asks only for the two whose stick
+    meaning it knows).
+    """
+    return PILOT_MODES[profile].get(name.upper())

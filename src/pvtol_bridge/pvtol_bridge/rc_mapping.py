@@ -43,8 +43,12 @@ Throttle curve (stick -> throttle output in [0, 1]), ``throttle_curve``:
   1000-2000, dead zone 30) to ``t`` in [0, 1] with 0.5 at mid stick, then
   ``out = t (1 - e) + e t^3`` with ``e = clamp(-(hover - 0.5) / 0.375, -0.5, 1)`` and
   ``hover`` = MOT_THST_HOVER (ACRO_THR_MID in ACRO when it is set);
-- ``px4`` (STABILIZED, MPC_THR_CURVE default): piecewise linear through (0, 0),
-  (0.5, hover), (1, 1) with ``hover`` = MPC_THR_HOVER;
+- ``px4`` (PX4's STABILIZED, ``MulticopterAttitudeControl::throttle_curve`` with
+  MPC_THR_CURVE 0 and PX4's defaults, in the air): piecewise linear through (0,
+  MPC_MANTHR_MIN 0.08), (0.5, hover), (1, MPC_THR_MAX 1) with ``hover`` = MPC_THR_HOVER
+  (``px4_thrust``).  PX4 moves the minimum (0 on the ground) and the centre (its
+  hover-thrust estimate) during a flight, so its MANUAL_CONTROL path tracks them
+  (``manual_control.Px4Throttle``) rather than use this fixed curve;
 - ``linear``: out = stick.
 
 MOT_THST_HOVER here is only the curve's shape: in manual-throttle modes ArduCopter
@@ -164,6 +168,24 @@ def throttle_mid(channel):
     return (1000 * (r_in - low) // (channel.high - low)) / 1000.0
 
 
+PX4_MANTHR_MIN = 0.08      #: MPC_MANTHR_MIN's default (multicopter_stabilized_mode_params.c)
+
+
+def px4_thrust(stick, minimum, hover, maximum=1.0):
+    """PX4's ``interpolateNXY`` of a stick in [0, 1] through (0, min), (0.5, hover), (1, max)."""
+    s = _clamp(stick, 0.0, 1.0)
+    if s <= 0.5:
+        return minimum + 2.0 * s * (hover - minimum)
+    return hover + (s - 0.5) * 2.0 * (maximum - hover)
+
+
+def px4_stick(output, minimum, hover, maximum=1.0):
+    """Return the stick in [0, 1] whose ``px4_thrust`` is ``output`` (0 below the minimum)."""
+    if output <= hover:
+        return _clamp(0.5 * (output - minimum) / max(hover - minimum, 1e-3), 0.0, 0.5)
+    return _clamp(0.5 + 0.5 * (output - hover) / max(maximum - hover, 1e-3), 0.5, 1.0)
+
+
 def curve(mapping, stick):
     """Throttle output in [0, 1] for a throttle stick in [0, 1] (the autopilot's curve)."""
     s = _clamp(stick, 0.0, 1.0)
@@ -174,18 +196,18 @@ def curve(mapping, stick):
         e = _expo(hover)
         return t * (1.0 - e) + e * t * t * t
     if mapping.throttle_curve == 'px4':
-        return 2.0 * s * hover if s <= 0.5 else hover + (s - 0.5) * 2.0 * (1.0 - hover)
+        return px4_thrust(s, PX4_MANTHR_MIN, hover)
     return s
 
 
 def inverse_curve(mapping, output):
     """Throttle stick in [0, 1] that gives throttle ``output`` (clamped to [0, 1])."""
     out = _clamp(output, 0.0, 1.0)
-    if out <= 0.0 or out >= 1.0:
-        return out
     hover = mapping.hover_throttle
     if mapping.throttle_curve == 'px4':
-        return out / (2.0 * hover) if out <= hover else 0.5 + (out - hover) / (2.0 * (1.0 - hover))
+        return px4_stick(out, PX4_MANTHR_MIN, hover)
+    if out <= 0.0 or out >= 1.0:
+        return out
     if mapping.throttle_curve == 'linear':
         return out
     low, high = 0.0, 1.0   # the curve is increasing on [0, 1]: bisect
@@ -322,20 +344,3 @@ def throttle_for_output(mapping, output):
     if not math.isfinite(output):
         raise ValueError(f'non-finite throttle output {output!r}')
     return inverse_curve(mapping, output)
-
-
-def to_manual_control(sticks):
-    """
-    PX4 MANUAL_CONTROL (x, y, z).
-
-    x in [-1000, 1000] positive nose down, y positive roll right, z in [0, 1000].
-    """
-    return (int(round(_clamp(-sticks.pitch, -1.0, 1.0) * 1000.0)),
-            int(round(_clamp(sticks.roll, -1.0, 1.0) * 1000.0)),
-            int(round(_clamp(sticks.throttle, 0.0, 1.0) * 1000.0)))
-
-
-def from_manual_control(x, z, y=0):
-    """Return the sticks of a MANUAL_CONTROL (x, y, z)."""
-    return Sticks(_clamp(z / 1000.0, 0.0, 1.0), _clamp(-x / 1000.0, -1.0, 1.0),
-                  _clamp(y / 1000.0, -1.0, 1.0))

@@ -36,7 +36,9 @@ def test_the_names_follow_the_configured_channels():
     assert set(names) == set(SITL)
     moved = dict(CONFIGURED, throttle_channel=4)
     assert 'RC4_MIN' in autopilot.wanted('ardupilot', moved)
-    assert autopilot.wanted('px4', CONFIGURED) == ('MPC_THR_HOVER', 'MPC_MAN_TILT_MAX')
+    assert autopilot.wanted('px4', CONFIGURED) == autopilot.PX4_STICKS
+    offboard = autopilot.wanted('px4', dict(CONFIGURED, command_interface='attitude_target'))
+    assert 'COM_OF_LOSS_T' in offboard and 'MAV_FWDEXTSP' in offboard
 
 
 def test_sitls_values_replace_the_configured_ones():
@@ -65,10 +67,27 @@ def test_a_value_the_bridge_cannot_fly_with_is_refused_naming_its_source():
 
 
 def test_px4_parameters():
-    merged, _ = autopilot.apply('px4', BRIDGE_PARAMS, CONFIGURED,
-                                {'MPC_THR_HOVER': 0.5, 'MPC_MAN_TILT_MAX': 35.0})
+    merged, _ = autopilot.apply('px4', BRIDGE_PARAMS, dict(CONFIGURED, angle_boost=True),
+                                {'MPC_THR_HOVER': 0.5, 'MPC_MAN_TILT_MAX': 35.0,
+                                 'MC_ACRO_P_MAX': 100.0})
     assert merged['hover_throttle'] == 0.5
     assert merged['angle_max'] == pytest.approx(math.radians(35.0))
+    assert merged['rate_max'] == pytest.approx(math.radians(100.0))
+    # PX4 has no angle boost, no ACRO trainer; the bridge flies its linear ACRO only
+    assert not merged['angle_boost'] and merged['level_gain'] == 0.0
+    assert merged['rate_expo'] == 0.0
+
+
+def test_px4_integers_arrive_bytewise():
+    # PARAM_VALUE of PX4 SITL (2026-12-18): MPC_THR_CURVE 0, COM_RC_IN_MODE 1, NAV_RCL_ACT 2
+    # as INT32 (6), their bytes in the float field; floats (9) as they are
+    for value in (0, 1, 2, 4, -1, 100000):
+        field = autopilot.encode('px4', value, 6)
+        assert autopilot.decode('px4', field, 6) == value
+    assert autopilot.decode('px4', autopilot.encode('px4', 1, 6), 6) == 1.0
+    assert autopilot.encode('px4', 1, 6) == pytest.approx(1.4e-45, rel=0.01)   # not 1.0
+    assert autopilot.decode('px4', 0.5, 9) == 0.5
+    assert autopilot.decode('ardupilot', 8.0, 6) == 8.0      # ArduPilot: the value itself
 
 
 def test_acro_thr_mid_only_when_set():

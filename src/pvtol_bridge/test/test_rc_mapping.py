@@ -52,11 +52,14 @@ def test_curve_and_inverse_round_trip():
         assert rc.curve(SITL, rc.inverse_curve(SITL, out)) == pytest.approx(out, abs=1e-9)
 
 
-def test_px4_curve_is_piecewise_linear_through_hover():
+def test_px4_curve_is_pxs_stabilized_curve_in_the_air():
+    # throttle_curve with MPC_THR_CURVE 0: (0, MPC_MANTHR_MIN 0.08), (0.5, hover), (1, 1)
     m = rc.RcMapping(throttle_curve='px4', hover_throttle=0.4)
-    assert rc.curve(m, 0.25) == pytest.approx(0.2)
+    assert rc.curve(m, 0.0) == pytest.approx(0.08)
+    assert rc.curve(m, 0.25) == pytest.approx(0.24)
     assert rc.curve(m, 0.75) == pytest.approx(0.7)
     assert rc.inverse_curve(m, 0.7) == pytest.approx(0.75)
+    assert rc.inverse_curve(m, 0.05) == 0.0
 
 
 def test_throttle_pwm_at_minimum_and_clamped():
@@ -127,12 +130,6 @@ def test_error_feedback_rounding_averages_to_the_exact_pwm():
         pwm, residual = rc.quantize(AP.throttle, 1515.37, residual)
         total += pwm
     assert total / 100 == pytest.approx(1515.37, abs=0.011)
-
-
-def test_manual_control_signs():
-    x, y, z = rc.to_manual_control(rc.Sticks(0.5, -0.5, 0.25))
-    assert (x, y, z) == (500, 250, 500)   # x positive = nose down, y = roll right
-    assert rc.from_manual_control(x, z, y) == pytest.approx((0.5, -0.5, 0.25))
 
 
 @settings(max_examples=80, deadline=None)

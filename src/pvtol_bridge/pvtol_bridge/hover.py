@@ -52,6 +52,10 @@ Rules:
   climb, a sink) is stopped the same way before u1 is passed on;
 - frozen (vz still tracked, b kept) within ``ground_band`` of the ground, when the
   command is saturated, or beyond ``freeze_tilt``;
+- back on the ground (after a start there: within ``ground_band`` of it for
+  ``reland_time``), the vehicle did not fly on the estimate: the take-off search runs
+  again from it (PX4 SIH: with its velocity off by 0.09 m/s rms, an estimate learnt in
+  the first seconds after lift-off was once 1 % low and set the vehicle back down);
 - ``enabled = False`` keeps the seed (the paper's assumption: the parameter is right).
 
 Pure: time is an argument, no clock is read.
@@ -84,6 +88,7 @@ class HoverConfig:
     velocity_noise: float = 0.02  #: [m/s] of the measured vz
     initial_std: float = 0.1      #: relative std of the seed (in the air) or of lift-off
     freeze_tilt: float = math.radians(35.0)
+    reland_time: float = 2.0      #: [s] near the ground this long after lift-off: search again
     saturation: tuple = (0.05, 0.95)   #: throttle outputs beyond these are saturated
 
     def __post_init__(self):
@@ -129,6 +134,8 @@ class HoverEstimator:
         self.airborne = True         #: False from a start on the ground until lift-off
         self.samples = 0
         self.outliers = 0
+        self.relandings = 0          #: times the search ran again (back on the ground)
+        self._low_since = None
 
     # ----------------------------------------------------------------- state
 
@@ -293,6 +300,22 @@ class HoverEstimator:
         self._predict(dt, k if k is not None else self.hover(now))
         self._correct(vz, learn=not self.frozen)
         self.samples += 1
+        if self.frozen == 'near the ground' and not self.arresting:
+            if self._low_since is None:
+                self._low_since = now
+            elif now - self._low_since >= self.config.reland_time:
+                self._search_again(now)
+        else:
+            self._low_since = None
+
+    def _search_again(self, now):
+        """Back on the ground: run the take-off search again from the estimate."""
+        self._search = (1.0 / self._x[1], now)
+        self.phase = 'search'
+        self.airborne = False
+        self.frozen = 'back on the ground: take-off search'
+        self.relandings += 1
+        self._low_since = None
 
     def _freeze_reason(self, z, tilt, k):
         cfg = self.config

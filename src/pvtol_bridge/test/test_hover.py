@@ -128,6 +128,29 @@ def test_from_the_ground_the_search_lifts_off_gently_and_hands_over(seed):
     assert est.hover(40.0) == pytest.approx(true, rel=0.003)
 
 
+def test_back_on_the_ground_the_take_off_search_runs_again():
+    # lift-off was judged on a noisy velocity, the estimate is 5 % low: it sets the
+    # vehicle back down, where the filter is frozen; after reland_time it searches again
+    true = 0.361
+    est = HoverEstimator(HoverConfig(), true)
+    plant = Vertical(true)
+    est.start(0.0, true, True, 0.0, 0.0)
+    est.airborne = True
+    est._begin_filter(0.95 * true, 0.0)
+    trace = fly(est, plant, 1.9, altitude_hold(1.5))
+    assert max(z for _, _, z, _ in trace) == 0.0 and est.phase == 'air'
+    assert est.hover(1.9) == pytest.approx(0.95 * true)     # frozen, not learning
+    trace = fly(est, plant, 4.1, altitude_hold(1.5), t0=1.9)
+    assert est.relandings == 1
+    # from the estimate at search_rate (4 % of the seed a second): past the 5 % in 1.3 s
+    lifted = next(t for t, _, z, _ in trace if z > 0.01)
+    assert 3.3 < lifted < 4.3
+    trace = fly(est, plant, 40.0, altitude_hold(1.5), t0=6.0)
+    assert est.airborne and est.phase == 'air' and est.relandings == 1
+    assert est.hover(46.0) == pytest.approx(true, rel=0.003)
+    assert abs(plant.z - 1.5) < 0.1
+
+
 def test_frozen_near_the_ground_tilted_or_saturated():
     est = HoverEstimator(HoverConfig(), 0.4)
     est.start(0.0, 0.4, True, 0.0, 0.0)

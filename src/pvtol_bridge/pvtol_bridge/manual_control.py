@@ -249,8 +249,13 @@ class ManualControl(StickPath):
         offset = self.vehicle.telemetry.boot_clock.offset
         sample = msg.time_boot_ms / 1000.0 + offset if offset is not None else now
         z = self._z_at(sample - FEEDBACK_LATENCY)
-        if z is not None:
-            throttle.observe(self.dt, z, msg.thrust)
+        if z is None:
+            return
+        throttle.observe(self.dt, z, msg.thrust)
+
+    def begin_release(self, mode_back):
+        """Stop reading PX4's thrust: out of STABILIZED it is no longer the curve's."""
+        self._started = None
 
     def _z_at(self, t):
         """Return the z in force at ``t`` if it had been steady (20 units) a tick before."""

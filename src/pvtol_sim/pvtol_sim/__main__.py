@@ -70,6 +70,10 @@ def build_parser():
     parser.add_argument('--flight-mode', choices=('stabilize', 'acro'), default=None,
                         help='with --backend mavlink: ask the autopilot for this mode before '
                              'arming (SITL, a bench; on a vehicle the pilot switch decides)')
+    parser.add_argument('--from-rest', action='store_true',
+                        help='with --backend mavlink: setpoints (and x and z of the csv) '
+                             'relative to where the vehicle stood when armed (PX4: its local '
+                             'origin is not where it takes off)')
     parser.add_argument('--setpoint', nargs=2, type=float, metavar=('X', 'Z'), default=None,
                         help='hover target [m] (default: setpoint_x, setpoint_z of --config)')
     parser.add_argument('--setpoint-step', nargs=3, type=float, action='append', default=[],
@@ -172,11 +176,12 @@ def main(argv=None):
             bridge_path = find_config(args.mavlink_params) if args.mavlink_params else None
             rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm,
                                  bridge_path, steps, progress=_progress,
-                                 flight_mode=args.flight_mode, log=_log)
+                                 flight_mode=args.flight_mode, log=_log,
+                                 from_rest=args.from_rest)
             columns = MAVLINK_COLUMNS
-        elif steps or args.mavlink_params or args.flight_mode:
-            raise ParamError('--setpoint-step, --mavlink-params and --flight-mode need '
-                             '--backend mavlink')
+        elif steps or args.mavlink_params or args.flight_mode or args.from_rest:
+            raise ParamError('--setpoint-step, --mavlink-params, --flight-mode and '
+                             '--from-rest need --backend mavlink')
         else:
             rows = simulate(scenario, args.duration)
     except (ParamError, FileNotFoundError) as error:

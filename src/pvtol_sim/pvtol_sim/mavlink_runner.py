@@ -71,7 +71,7 @@ def _pwm(sent, channel):
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
                      setpoint_steps=(), progress=None, flight_mode=None, log=None,
-                     sim_param_steps=()):
+                     sim_param_steps=(), from_rest=False):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
@@ -81,7 +81,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     simulator then, as a PARAM_SET to SITL would (a gust).
     ``progress(t, bridge, now)`` is called once a second, ``log(line)`` at each step of the
     handshake.  ``flight_mode`` ('STABILIZE',
-    'ACRO') is requested before arming, and waited for.  Returns (rows, bridge, vehicle);
+    'ACRO'; PX4: STABILIZED) is requested before arming, and waited for.  ``from_rest``:
+    the setpoints, and the rows' x and z, are relative to where the vehicle stood when
+    armed (PX4's local origin is not its take-off point: SIH's z at rest was -0.8 to
+    +0.6 m from boot to boot).  Returns (rows, bridge, vehicle);
     vehicle is None with ``url``.  Raises HandshakeError if the vehicle never locks,
     sends its parameters and telemetry, arms or accepts the enable, or if the bridge
     stops driving during the flight.
@@ -121,6 +124,11 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         enable = not external or arm
         if enable:
             flight.arm(handshake_timeout)
+        rest = (0.0, 0.0)
+        if from_rest and flight.pose is not None:
+            rest = (flight.pose.x, flight.pose.z)
+            flight.controller.set_setpoint(scenario.setpoint[0] + rest[0],
+                                           scenario.setpoint[1] + rest[1])
         rows = {name: [] for name in MAVLINK_COLUMNS}
         t0 = clock.now()
         steps = int(round(duration * physics))
@@ -136,7 +144,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
             if i % n_ctrl != 0:
                 continue
             while schedule and schedule[0][0] <= t:
-                flight.controller.set_setpoint(schedule[0][1], schedule[0][2])
+                flight.controller.set_setpoint(schedule[0][1] + rest[0],
+                                               schedule[0][2] + rest[1])
                 schedule.pop(0)
             while vehicle is not None and sim_schedule and sim_schedule[0][0] <= t:
                 _, name, value = sim_schedule.pop(0)
@@ -155,7 +164,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 x, z, pitch, vx, vz = pose.x, pose.z, pose.pitch, pose.vx, pose.vz
                 rate = imu.pitch_rate
                 y = cross_plane(p.north, p.east, bridge.plane_heading)
-            row = (t, x, z, pitch, rate, u.u1 if u else math.nan, u.u2 if u else math.nan,
+            row = (t, x - rest[0], z - rest[1], pitch, rate,
+                   u.u1 if u else math.nan, u.u2 if u else math.nan,
                    u.vx_est if u else math.nan, u.vz_est if u else math.nan, vx, vz, y,
                    _pwm(sent, m.throttle.number), _pwm(sent, m.pitch.number),
                    _pwm(sent, m.roll.number), bridge.hover.hover(now),
@@ -187,7 +197,8 @@ def _wind(bridge):
 
 
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
-                  setpoint_steps=(), progress=None, flight_mode=None, log=None):
+                  setpoint_steps=(), progress=None, flight_mode=None, log=None,
+                  from_rest=False):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
@@ -209,7 +220,7 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       realtime=True, paths=(path,),
                                       handshake_timeout=120.0 if url else 15.0,
                                       setpoint_steps=setpoint_steps, progress=progress,
-                                      flight_mode=flight_mode, log=log)
+                                      flight_mode=flight_mode, log=log, from_rest=from_rest)
     except (HandshakeError, LinkError) as error:
         raise ParamError(f'mavlink backend: {error}') from None
     return rows

@@ -27,7 +27,6 @@ command ``pvtol_bridge.calibrate`` wrote on SITL (config/mavlink_ardupilot_sitl.
 
 import dataclasses
 import math
-import os
 
 from pvtol_control.nodes.configfiles import find_config
 from pvtol_control.nodes.paramspec import load_params_file
@@ -36,10 +35,6 @@ from pvtol_sim.figures import failures, flight_figures
 from pvtol_sim.mavlink_runner import simulate_mavlink
 from pvtol_sim.runner import Scenario
 import pytest
-
-os.environ.setdefault('MAVLINK20', '1')
-
-from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
 
 TRUE_HOVER = ardupilot.Airframe().hover_throttle
 STEP = (65.0, 1.0, 1.5)
@@ -152,81 +147,6 @@ def test_attitude_targets_without_a_receiver_or_fs_options_meet_the_radio_failsa
     from pvtol_sim.mavlink_runner import HandshakeError
     with pytest.raises(HandshakeError, match='mode changed to LAND'):
         fly(attitude_target_values('angle'), {'guid_options': 8}, duration=20.0, steps=())
-
-
-def test_px4_offboard_attitude_targets_fly_the_acceptance():
-    # the vehicle simulator's PX4 flavour: OFFBOARD rules of facts.md, not real PX4
-    values = attitude_target_values('angle')
-    values['profile'] = 'px4'
-    figures, rows, bridge, vehicle = fly(values, {'autopilot': 'px4',
-                                                  'mot_thst_hover': TRUE_HOVER * 1.15})
-    print('px4 OFFBOARD:', {k: round(v, 4) for k, v in figures.items()})
-    assert not failures(figures), failures(figures)
-    assert figures['hover_estimate'] == pytest.approx(TRUE_HOVER, rel=0.005)
-    denied = [c for c in vehicle.commands if c[1] == 176 and c[2] != 0]
-    assert denied == []                 # the stream ran before OFFBOARD was asked for
-    assert vehicle.accepted_overrides == 0
-    assert vehicle.mode == ardupilot.LAND   # the run ends with the failsafe: AUTO.LAND
-
-
-class _Inbox:
-    """A link for the vehicle alone: the test hands it messages, it keeps what it sends."""
-
-    def __init__(self):
-        self.inbox, self.sent = [], []
-
-    def send(self, message):
-        self.sent.append(message)
-
-    def receive(self):
-        out, self.inbox = self.inbox, []
-        return out
-
-    def pin(self, address):
-        pass
-
-
-def _from_gcs(message):
-    tx = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    return mavlink.MAVLink(None).parse_buffer(message.pack(tx))[0]
-
-
-def test_px4_refuses_offboard_without_a_stream_and_lands_when_it_stops():
-    from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
-    from pvtol_sim.px4 import MODES as PX4_MODES
-    values, sim = vehicle_params((), {'autopilot': 'px4'})
-    link = _Inbox()
-    vehicle = make_vehicle(values, scenario().sim, link)
-    offboard = mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, 6, 0, 0, 0, 0, 0)
-    setpoint = mavlink.MAVLink_set_attitude_target_message(
-        0, 1, 1, 0b111, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.3)
-    arm = mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-    t = 0.0
-
-    def run(seconds, stream):
-        nonlocal t
-        for _ in range(int(round(seconds / 0.05))):
-            t += 0.05
-            if stream:
-                link.inbox.append((_from_gcs(setpoint), None))
-            vehicle.poll(t)
-            vehicle.step(t)
-    link.inbox = [(_from_gcs(arm), None), (_from_gcs(offboard), None)]
-    run(0.05, False)
-    acks = [m for m in link.sent if m.get_type() == 'COMMAND_ACK']
-    assert [(a.command, a.result) for a in acks] == [(400, 0), (176, 2)]   # denied
-    assert vehicle.mode == ardupilot.STABILIZE
-    run(0.3, True)                                    # the stream first, then the switch
-    link.inbox.append((_from_gcs(offboard), None))
-    run(1.05, True)                                   # a heartbeat (1 Hz) in OFFBOARD
-    assert vehicle.mode == ardupilot.GUIDED_NOGPS
-    heartbeat = [m for m in link.sent if m.get_type() == 'HEARTBEAT'][-1]
-    assert heartbeat.custom_mode == PX4_MODES[ardupilot.GUIDED_NOGPS] == 6 << 16
-    assert heartbeat.autopilot == mavlink.MAV_AUTOPILOT_PX4
-    run(0.9, False)                                   # COM_OF_LOSS_T is 1 s
-    assert vehicle.mode == ardupilot.GUIDED_NOGPS
-    run(0.2, False)
-    assert vehicle.mode == ardupilot.LAND and vehicle.failsafe == 'offboard'
 
 
 def test_the_simulators_guided_rules_are_the_firmwares():

@@ -75,12 +75,13 @@ class Airframe:
     rate_tau: float = 0.03               #: closed rate loop, first order [s]
     accel_limit: float = math.radians(1100.0)   #: angular acceleration bound [rad/s^2]
     thrust_tau: float = 0.05             #: thrust behind the throttle output [s]
+    hte_valid_after: float = 4.0         #: PX4: its hover-thrust estimate valid after [s]
 
     @classmethod
     def from_values(cls, values):
         """Return the airframe of validated vehicle parameter ``values``."""
         return cls(hover_throttle=values['hover_throttle'], rate_tau=values['rate_tau'],
-                   thrust_tau=values['thrust_tau'])
+                   thrust_tau=values['thrust_tau'], hte_valid_after=values['hte_valid_after'])
 
 
 class Body:
@@ -88,7 +89,7 @@ class Body:
     The vehicle in the world, stepped by the caller with the motors' thrust and torques.
 
     ``config`` carries the vehicle parameters of the airframe (drag, vertical_drag,
-    quadratic_drag, wind_*, yaw, ground_zone, ground_spring, ground_damping,
+    quadratic_drag, drag_through_rotors, wind_*, yaw, ground_zone, ground_spring, ground_damping,
     cross_disturbance, cross_gust, ahrs_pitch_bias_deg, ahrs_roll_bias_deg);
     ``sim_config`` the plant's (``pvtol_sim.plant.SimConfig``); ``rng`` the seeded random
     stream of the gust and the turbulence (the vehicle's telemetry noise draws from the
@@ -197,6 +198,10 @@ class Body:
         theta, phi = -pitch, self._roll[0]
         ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
         rot = ((ct, st * sp, st * cp), (0.0, cp, -sp), (-st, ct * sp, ct * cp))
+        if not cfg.drag_through_rotors:
+            # PX4's SIH: -SIH_KDV v in the world frame, whatever the thrust and attitude
+            return tuple(-cfg.drag * v if i < 2 else -cfg.vertical_drag * v
+                         for i, v in enumerate(air))
         body = [sum(rot[i][j] * air[i] for i in range(3)) for j in range(3)]   # R^T air
         momentum = math.sqrt(max(thrust, 0.0))
         coef = (cfg.drag * momentum, cfg.drag * momentum, cfg.vertical_drag * momentum)

@@ -22,12 +22,15 @@ a real vehicle.  Three parts, each in its module:
 - the firmware, after ``autopilot``: ``ardupilot`` (the default: what ArduCopter 4.7
   does, written from the firmware's source: the sticks through its attitude loops and
   throttle curve, the RC overrides, the radio failsafe, arming, GUIDED_NOGPS's attitude
-  targets) or ``px4`` (PX4's OFFBOARD rules as facts.md gives them, around ArduCopter's
-  flight controller: the module to rewrite from PX4's source); both in the shape of
-  ``firmware.Firmware``;
-- the airframe, ``airframe``: the SITL quad's constants (measured on SITL) and its
-  physics: model (2) in the plane, on its legs on the ground, the ground zone's creep,
-  drag, the cross-plane axis and its disturbance, the AHRS's bias (the place for
+  targets) or ``px4`` (what PX4 main of 2026-03-02 does, written from its source:
+  MANUAL_CONTROL in STABILIZED and ACRO with PX4's throttle curve and hover-thrust
+  estimate, OFFBOARD's attitude targets, its mode acks, land detector and failsafes);
+  both in the shape of ``firmware.Firmware``;
+- the airframe, ``airframe``: the SITL quad's constants (measured on SITL; with
+  ``autopilot: px4`` PX4's SIH quad's, ``px4.SIH_AIRFRAME``, for every parameter the
+  files and overrides leave unset) and its physics: model (2) in the plane, on its
+  legs on the ground, the ground zone's creep, drag, the cross-plane axis and its
+  disturbance, the AHRS's bias (the place for
   SITL's wind model);
 - this module, the wiring: the parameters (``VEHICLE_PARAMS``, the
   ``pvtol_mavlink_vehicle`` section), the link, each message handed to the firmware,
@@ -45,7 +48,8 @@ The wiring, as facts.md and the firmware's source give it:
   models);
 - ATTITUDE, LOCAL_POSITION_NED and EXTENDED_SYS_STATE (landed or in the air) only at
   the intervals SET_MESSAGE_INTERVAL (511) asks (none by default, like SRn_ rates of
-  0), in NED/FRD, with small noise like SITL's EKF outputs; the flight plane lies
+  0), and ATTITUDE_TARGET where the firmware has an attitude setpoint (PX4), in
+  NED/FRD, with small noise like SITL's EKF outputs; the flight plane lies
   along the heading ``yaw``;
 - optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser;
 - the event log (``events``, ``--event-log``): each override, release and attitude
@@ -74,6 +78,7 @@ import math
 import operator
 import os
 import random
+import struct
 import sys
 import time
 
@@ -120,11 +125,21 @@ VEHICLE_PARAMS = (
     ParamSpec('gcs_system_id', 255, 'overrides are accepted only from this system '
               '(SYSID_MYGCS / MAV_GCS_SYSID)', 1, 255),
     ParamSpec('autopilot', 'ardupilot', 'the firmware whose rules the vehicle follows: '
-              'ardupilot (ArduCopter 4.7) or px4 (its OFFBOARD rules only, from facts.md)',
+              'ardupilot (ArduCopter 4.7) or px4 (PX4 main of 2026-03-02 on its SIH quad)',
               read_only=True, choices=('ardupilot', 'px4')),
     ParamSpec('com_of_loss_t', 1.0, 'px4: COM_OF_LOSS_T, OFFBOARD needs a setpoint this '
-              'recent to be entered, and lands when the stream stops this long [s]',
+              'recent to be entered, and fails safe when the stream stops this long [s]',
               0.1, 60.0),
+    ParamSpec('mpc_thr_hover', 0.5, "px4: MPC_THR_HOVER, STABILIZED's mid stick until the "
+              'hover-thrust estimate is valid (SIH hovers at 0.490)', 0.1, 0.9),
+    ParamSpec('mpc_man_tilt_max', 35.0, 'px4: MPC_MAN_TILT_MAX [deg]', 5.0, 80.0),
+    ParamSpec('com_rc_loss_t', 0.5, 'px4: COM_RC_LOSS_T, MANUAL_CONTROL is lost after this '
+              'long [s]', 0.1, 60.0),
+    ParamSpec('com_rcl_except', 0, 'px4: COM_RCL_EXCEPT (bit 1 auto modes, bit 2 offboard: '
+              'no RC-loss failsafe there)', 0, 7),
+    ParamSpec('hte_valid_after', 4.0, "px4: how long after the vehicle passes 1 m PX4's "
+              'hover-thrust estimate becomes valid and moves the mid stick (SIH: measured) [s]',
+              0.0, 60.0),
     ParamSpec('mode', 'stabilize', 'flight mode at boot (where the mode switch is)',
               choices=('stabilize', 'acro')),
     ParamSpec('rc_override_time', 3.0, 'RC_OVERRIDE_TIME [s]: 0 disables overrides, '
@@ -165,6 +180,9 @@ VEHICLE_PARAMS = (
               "quad: SIM_Frame's mdrag_coef 0.2 gives 0.241) [1/s]", 0.0, 10.0),
     ParamSpec('vertical_drag', 0.241, 'the same along the body z axis (SITL applies the same '
               'momentum drag there) [1/s]', 0.0, 10.0),
+    ParamSpec('drag_through_rotors', True, "the drag acts on the air's velocity through the "
+              "rotors, per body axis, scaled by sqrt(thrust) (SITL's quad); false: on the "
+              "velocity in the world frame, whatever the thrust (PX4's SIH)"),
     ParamSpec('quadratic_drag', 0.0336, "the body's drag, areaCd rho / (2 mass), per body "
               "axis on the square of the air's speed (SITL quad: SIM_Frame's refSpd 15.08 m/s "
               'at refAngle 45 deg) [1/m]', 0.0, 1.0),
@@ -234,6 +252,7 @@ class VehicleConfig:
     drag: float = _DEFAULT['drag']
     vertical_drag: float = _DEFAULT['vertical_drag']
     quadratic_drag: float = _DEFAULT['quadratic_drag']
+    drag_through_rotors: bool = _DEFAULT['drag_through_rotors']
     wind_speed: float = _DEFAULT['wind_speed']
     wind_direction: float = _DEFAULT['wind_direction']
     wind_turbulence: float = _DEFAULT['wind_turbulence']
@@ -308,6 +327,10 @@ class Vehicle:
     def log_event(self, now, kind, detail=''):
         """Record what reaches the firmware: each frame, mode change and RC loss."""
         self.events.append((now, kind, detail))
+
+    def command_ack(self, command, result):
+        """Send a COMMAND_ACK now (a firmware that acknowledges twice: PX4's DO_SET_MODE)."""
+        self.link.send(mavlink.MAVLink_command_ack_message(command, result))
 
     def statustext(self, text, severity=mavlink.MAV_SEVERITY_INFO):
         """Send a STATUSTEXT (and keep its text)."""
@@ -387,9 +410,13 @@ class Vehicle:
             return
         self.param_requests += 1
         names = sorted(values)
+        value, kind = values[name], mavlink.MAV_PARAM_TYPE_REAL32
+        if getattr(self.firmware, 'BYTEWISE', False) and isinstance(value, int):
+            # PX4 (mavlink_parameters.cpp): the int32's bytes in the float field
+            kind = mavlink.MAV_PARAM_TYPE_INT32
+            value = struct.unpack('<f', struct.pack('<i', value))[0]
         self.link.send(mavlink.MAVLink_param_value_message(
-            name.encode('ascii'), values[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names),
-            names.index(name)))
+            name.encode('ascii'), float(value), kind, len(names), names.index(name)))
 
     # -------------------------------------------------------------------- loop
 
@@ -408,7 +435,8 @@ class Vehicle:
         """SET_MESSAGE_INTERVAL: param1 the message id, param2 the interval [us]."""
         names = {mavlink.MAVLINK_MSG_ID_ATTITUDE: 'ATTITUDE',
                  mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 'LOCAL_POSITION_NED',
-                 mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 'EXTENDED_SYS_STATE'}
+                 mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 'EXTENDED_SYS_STATE',
+                 mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 'ATTITUDE_TARGET'}
         name = names.get(int(msg.param1)) if math.isfinite(msg.param1) else None
         if name is None or not math.isfinite(msg.param2):
             return mavlink.MAV_RESULT_UNSUPPORTED
@@ -473,6 +501,14 @@ class Vehicle:
             self.link.send(mavlink.MAVLink_extended_sys_state_message(
                 mavlink.MAV_VTOL_STATE_MC, mavlink.MAV_LANDED_STATE_ON_GROUND
                 if self.firmware.landed() else mavlink.MAV_LANDED_STATE_IN_AIR))
+        interval = self._intervals.get('ATTITUDE_TARGET')
+        report = getattr(self.firmware, 'attitude_target_report', None)
+        setpoint = report() if report is not None else None
+        if interval is not None and setpoint is not None \
+                and self._due('ATTITUDE_TARGET', interval, now):
+            roll_sp, pitch_sp, thrust = setpoint
+            self.link.send(mavlink.MAVLink_attitude_target_message(
+                boot_ms, 0, _quaternion(roll_sp, pitch_sp, yaw), 0.0, 0.0, 0.0, thrust))
         interval = self._intervals.get('LOCAL_POSITION_NED')
         if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
@@ -483,6 +519,15 @@ class Vehicle:
             self.link.send(mavlink.MAVLink_local_position_ned_message(
                 boot_ms, x * c - yc * s, x * s + yc * c, -z, vx * c - vyc * s,
                 vx * s + vyc * c, -vz))
+
+
+def _quaternion(roll, pitch, yaw):
+    """Return (w, x, y, z) of the rotation yaw, then pitch, then roll (FRD to NED)."""
+    cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
+    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
+    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
 # ----------------------------------------------------------------- building
@@ -502,6 +547,8 @@ def vehicle_params(paths=(), overrides=None):
         values.update(load_params_file(path, NODE_NAME))
         sim_values.update(load_params_file(path, SIM_NODE))
     values.update(overrides or {})
+    if values.get('autopilot') == 'px4':       # PX4's SIH quad where nothing says otherwise
+        values = dict(px4.SIH_AIRFRAME, **values)
     merged = validate(VEHICLE_PARAMS, values)
     sim_merged = validate(SIM_PARAMS, sim_values)
     sim = SimConfig.from_params(sim_merged)

@@ -1,7 +1,9 @@
-# The MAVLink bridge for PX4 (MANUAL_CONTROL in STABILIZED or ACRO).  Untested against
-# PX4: its SITL cannot be built here.  The bridge reads MPC_THR_HOVER and
-# MPC_MAN_TILT_MAX from the autopilot; calibrate the rest with python -m
-# pvtol_bridge.calibrate.  The signing key never goes here.
+# The MAVLink bridge for PX4: MANUAL_CONTROL in STABILIZED or ACRO, or SET_ATTITUDE_TARGET
+# in OFFBOARD (command_interface: attitude_target).  Flown on PX4 SITL with SIH (main of
+# 2026-03-02; docs/px4.md).  The bridge reads PX4's parameters at connect (MPC_THR_HOVER,
+# MPC_MAN_TILT_MAX, MPC_THR_CURVE, MPC_MANTHR_MIN, MC_ACRO_*, COM_RC_IN_MODE, the loss
+# rules); calibrate the rest with python -m pvtol_bridge.calibrate (config/
+# mavlink_px4_sih.yaml is SIH's).  The signing key never goes here.
 /**/pvtol_bridge:
   ros__parameters:
     url: udpin:127.0.0.1:14550
@@ -16,18 +18,27 @@
     attitude_rate_hz: 50.0
     position_rate_hz: 50.0
     autopilot_params: read
-    hover_throttle: 0.5         # MPC_THR_HOVER
+    hover_throttle: 0.5         # MPC_THR_HOVER (read from PX4)
     throttle_curve: px4
     pitch_mapping: auto
-    angle_boost: false          # STABILIZED does not divide the throttle by cos(tilt)
+    angle_boost: false          # PX4 never divides the thrust by cos(tilt)
     level_gain: 0.0             # no ACRO trainer in PX4
+    rate_expo: 0.0              # MC_ACRO_EXPO 0: linear rates
+    # PX4's position estimate on the ground with the motors turning wanders (SIH: up to
+    # 0.9 m in 10 s once PX4 has "detected" the take-off), so the take-off search starts
+    # near the hover parameter and rises fast; PX4's velocity is noisier than SITL's
+    # (SIH: 0.09 m/s rms vertically), so the hover estimate walks slower
+    hover_search_start: 0.9
+    hover_search_rate: 0.05
+    hover_drift: 0.01
+    wind_drift: 0.5
 
-# The vehicle simulator as a PX4 (ros2 launch ... backend:=mavlink): only PX4's OFFBOARD
-# rules are modelled (facts.md), so fly it with command_interface: attitude_target;
-# MANUAL_CONTROL is not simulated.  Its attitude loop is ArduCopter's model.
+# The vehicle simulator as PX4 on SIH's quad (ros2 launch ... backend:=mavlink,
+# python -m pvtol_sim.mavlink_vehicle): PX4's rules from its source (pvtol_sim.px4),
+# SIH's airframe (px4.SIH_AIRFRAME) unless set here.
 /**/pvtol_mavlink_vehicle:
   ros__parameters:
     url: udpout:127.0.0.1:14550
     autopilot: px4
-    mot_thst_hover: 0.5         # MPC_THR_HOVER; the quad really hovers at 0.361
+    mpc_thr_hover: 0.5          # MPC_THR_HOVER; SIH's quad really hovers at 0.490
     com_of_loss_t: 1.0

@@ -26,10 +26,12 @@ wind blows constant with height (SIM_WIND_T 1) from ahead (353) or from the side
 test_sitl.py flies the same against ArduCopter SITL.
 """
 
+import dataclasses
 import math
 from pathlib import Path
 import sys
 
+from pvtol_sim import ardupilot
 from pvtol_sim.figures import failures, GUST_BOUNDS, TURBULENCE_BOUNDS, WIND_BOUNDS
 from pvtol_sim.figures import wind_figures
 from pvtol_sim.mavlink_runner import simulate_mavlink
@@ -77,3 +79,66 @@ def test_a_gust_from_still_air_to_4_m_s():
     figures = fly_in_wind(speed=0.0, gust=(30.0, 4.0))
     assert not failures(figures, GUST_BOUNDS), failures(figures, GUST_BOUNDS)
     assert figures['z_error'] < 0.1
+
+
+def safety_pilot(loiter_at):
+    """
+    Return a safety pilot on the simulator's radio, as on SITL's.
+
+    ALT_HOLD up to about 1.8 m, then STABILIZE at mid stick (MOT_THST_HOVER 0.39 is
+    above the 0.361 that hovers, so it climbs) and the bridge is enabled there (the
+    runner waits for the heartbeat to show STABILIZE); at ``loiter_at`` the switch to
+    LOITER.
+    """
+    state = {'phase': 'arm'}
+
+    def pilot(t, vehicle, now):
+        firmware, sticks = vehicle.firmware, vehicle.firmware.rc.pilot
+        z = vehicle.plant.ros_state()[2]
+        phase = state['phase']
+        if phase == 'arm':                # the GCS puts it in ALT_HOLD, the pilot arms
+            sticks.update({3: 1000, 5: 1800})
+            firmware.set_mode(ardupilot.ALT_HOLD, 'GCS')
+            firmware.arm_command(True, False, now)
+            state['phase'] = 'climb'
+        elif phase == 'climb':
+            sticks[3] = 1700                      # about 1 m/s up
+            if z >= 1.5:
+                sticks[3] = 1500                  # mid stick: hold
+                state.update(phase='hold', since=t)
+        elif phase == 'hold' and t - state['since'] > 3.0:
+            firmware.set_mode(ardupilot.STABILIZE, 'RC')
+            state['phase'] = 'stabilize'
+        elif phase == 'stabilize' and t >= loiter_at:
+            sticks[5] = 1700                      # the switch to LOITER
+            state['phase'] = 'loiter'
+    return pilot
+
+
+def test_a_safety_pilot_hands_over_in_the_air_and_takes_back_with_the_mode_switch():
+    loiter_at = 70.0
+    values = sitl_calibration()
+    sc = dataclasses.replace(scenario(), setpoint=(0.0, 2.0))
+    rows, bridge, vehicle = simulate_mavlink(
+        sc, 78.0, values, {'rc_receiver': True, 'yaw': HEADING}, realtime=False,
+        engage=True, pilot=safety_pilot(loiter_at))
+    t, z, driving = rows['t'], rows['z'], rows['driving']
+    engaged = next(i for i, d in enumerate(driving) if d == 1.0)
+    z0 = z[engaged]
+    during = range(engaged, next(i for i, ti in enumerate(t) if ti >= loiter_at))
+    print(f'engaged at t = {t[engaged]:.2f} s, z = {z0:.3f} m, climbing '
+          f'{rows["vz"][engaged]:.2f} m/s; lowest {min(z[i] for i in during):.3f}, '
+          f'highest {max(z[i] for i in during):.3f}')
+    assert 1.8 < z0 < 2.2 and rows['vz'][engaged] > 0.15        # climbing, as the pilot left it
+    assert min(z[i] for i in during) > z0 - 0.3                    # no sink
+    assert max(z[i] for i in during) < 2.0 + 0.3                   # no balloon up
+    hold = [i for i in during if t[i] >= loiter_at - 15.0]
+    assert sum(abs(z[i] - 2.0) for i in hold) / len(hold) < 0.1
+    assert max(abs(rows['x'][i]) for i in hold) < 0.3
+    # the switch: LOITER at once, the sticks back within 1 s, no mode asked by the bridge
+    back = next(i for i, ti in enumerate(t) if ti >= loiter_at + 1.0)
+    assert rows['mode'][back] == ardupilot.LOITER and driving[back] == 0.0
+    assert math.isnan(rows['throttle_pwm'][back])
+    assert 'mode changed to LOITER' in bridge.failsafe
+    asked = [c for c in vehicle.commands if c[1] == 176 and c[0] > t[engaged] - 1.0]
+    assert not asked, asked

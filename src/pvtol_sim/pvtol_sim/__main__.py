@@ -63,13 +63,19 @@ def build_parser():
                              '(pymavlink URL) instead of starting the simulator')
     parser.add_argument('--arm', action='store_true',
                         help='with --mavlink-url: arm and enable (otherwise only listen)')
+    parser.add_argument('--engage', action='store_true',
+                        help='with --mavlink-url: a safety pilot flies: neither arm nor ask '
+                             'for a mode; enable once the vehicle is armed, in the air and in '
+                             '--flight-mode (STABILIZE unless given); the pilot mode '
+                             'switch takes it back')
     parser.add_argument('--mavlink-params', default=None,
                         help='with --backend mavlink: the params file of the bridge (its '
                              'pvtol_bridge section; default: the --config file), e.g. '
                              'mavlink_ardupilot_sitl.yaml')
     parser.add_argument('--flight-mode', choices=('stabilize', 'acro'), default=None,
                         help='with --backend mavlink: ask the autopilot for this mode before '
-                             'arming (SITL, a bench; on a vehicle the pilot switch decides)')
+                             'arming (SITL, a bench; on a vehicle the pilot switch decides); '
+                             'with --engage, the mode to wait for')
     parser.add_argument('--setpoint', nargs=2, type=float, metavar=('X', 'Z'), default=None,
                         help='hover target [m] (default: setpoint_x, setpoint_z of --config)')
     parser.add_argument('--setpoint-step', nargs=3, type=float, action='append', default=[],
@@ -170,13 +176,15 @@ def main(argv=None):
             from pvtol_sim.figures import flight_figures
             from pvtol_sim.mavlink_runner import MAVLINK_COLUMNS, run_from_args
             bridge_path = find_config(args.mavlink_params) if args.mavlink_params else None
+            if args.engage and (not args.mavlink_url or args.arm):
+                raise ParamError('--engage needs --mavlink-url and no --arm: the pilot arms')
             rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm,
                                  bridge_path, steps, progress=_progress,
-                                 flight_mode=args.flight_mode, log=_log)
+                                 flight_mode=args.flight_mode, log=_log, engage=args.engage)
             columns = MAVLINK_COLUMNS
-        elif steps or args.mavlink_params or args.flight_mode:
-            raise ParamError('--setpoint-step, --mavlink-params and --flight-mode need '
-                             '--backend mavlink')
+        elif steps or args.mavlink_params or args.flight_mode or args.engage:
+            raise ParamError('--setpoint-step, --mavlink-params, --flight-mode and --engage '
+                             'need --backend mavlink')
         else:
             rows = simulate(scenario, args.duration)
     except (ParamError, FileNotFoundError) as error:

@@ -83,7 +83,15 @@ Around it, the firmware's rules as the vehicle meets them over MAVLink
   LAND_DETECTOR_TRIGGER_SEC; ``ModeLand::run`` disarms on land_complete): in LAND, a
   second on the ground disarms;
 - PARAM_VALUE (``GCS_MAVLINK::handle_param_request_read``): ``CopterParams``, the RC
-  calibration, MAV_GCS_SYSID and RC_OVERRIDE_TIME.
+  calibration, MAV_GCS_SYSID and RC_OVERRIDE_TIME;
+- the pilot (SITL's radio on UDP 5501: ``RcInput.pilot``): the receiver's sticks and
+  the mode switch on channel 5 (``RC_Channel::read_mode_switch``: six positions,
+  FLTMODE1..6 of copter.parm, a mode changes only when the position does);
+- ALT_HOLD and LOITER, for a safety pilot (mode_althold.cpp, mode_loiter.cpp): the
+  throttle stick is a climb rate (``Copter::get_pilot_desired_climb_rate``: THR_DZ
+  around mid stick, PILOT_SPEED_UP); ALT_HOLD leans as STABILIZE, LOITER holds the
+  position it was entered at (a PD here, stiff as ArduCopter's; its integrators are
+  not modelled).
 
 Signs are the firmware's (FRD: pitch positive nose up, roll positive right wing down).
 The flight controller is pure: the caller steps it with ``dt`` and the airframe state.
@@ -98,7 +106,12 @@ from pvtol_sim.airframe import Airframe
 from pvtol_sim.firmware import ACCEPTED, DENIED, Firmware, WARNING
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-STABILIZE, ACRO, ALT_HOLD, GUIDED, LAND, GUIDED_NOGPS = 0, 1, 2, 4, 9, 20
+STABILIZE, ACRO, ALT_HOLD, GUIDED, LOITER, LAND, GUIDED_NOGPS = 0, 1, 2, 4, 5, 9, 20
+PILOT_CLIMB_MODES = (ALT_HOLD, LOITER)
+#: copter.parm's FLTMODE1..6 (CIRCLE, LAND, RTL, AUTO, LOITER, STABILIZE), channel 5
+FLTMODES = (7, 9, 6, 3, 5, 0)
+FLTMODE_CHANNEL = 5
+LOITER_KP, LOITER_KD = 1.0, 2.0     #: [1/s^2], [1/s] the position hold's PD
 GUIDED_MODES = (GUIDED, GUIDED_NOGPS)
 THRUST_AS_THRUST = 8          #: GUID_OPTIONS bit 3
 CONTINUE_IF_GUIDED = 4        #: FS_OPTIONS bit 2: the radio failsafe leaves GUIDED alone
@@ -139,6 +152,8 @@ class CopterParams:
     wpnav_speed_up: float = 2.5          #: WPNAV_SPEED_UP [m/s]
     wpnav_speed_dn: float = 1.5          #: WPNAV_SPEED_DN [m/s]
     fs_options: int = 0                  #: FS_OPTIONS (bit 2, 4: continue in guided)
+    thr_dz: int = 100                    #: THR_DZ: the climb-rate dead band around mid stick
+    pilot_speed_up: float = 2.5          #: PILOT_SPEED_UP [m/s] (PILOT_SPEED_DN 0: the same)
 
     def param_values(self, channels=(1, 2, 3)):
         """Return the parameters by firmware name, as PARAM_VALUE would carry them."""
@@ -195,6 +210,26 @@ def throttle_mid(ch):
     r_in = (ch.low + ch.high) // 2
     low = ch.low + ch.dead_zone
     return 1000 * (r_in - low) // (ch.high - low)
+
+
+def pilot_climb_rate(params, pwm):
+    """``Copter::get_pilot_desired_climb_rate``: the climb rate [m/s] of RC3 ``pwm``."""
+    control = clamp(throttle_control_in(params.throttle, pwm), 0, 1000)
+    mid = throttle_mid(params.throttle)
+    top, bottom = mid + params.thr_dz, mid - params.thr_dz
+    if control < bottom:
+        return params.pilot_speed_up * (control - bottom) / bottom
+    if control > top:
+        return params.pilot_speed_up * (control - top) / (1000.0 - top)
+    return 0.0
+
+
+def mode_switch_position(pwm):
+    """``RC_Channel::read_mode_switch``: the switch position 0..5 of a channel 5 ``pwm``."""
+    for position, top in enumerate((1230, 1360, 1490, 1620, 1749)):
+        if pwm <= top:
+            return position
+    return 5
 
 
 def pilot_throttle(ch, pwm, hover):
@@ -429,14 +464,15 @@ class ArduCopter:
                     rate += sqrt_controller(-limit - angle, gain, axis.accel_max, 0.0)
         return rate
 
-    def update(self, dt, rc, attitude, rates, climb_throttle=None):
+    def update(self, dt, rc, attitude, rates, climb_throttle=None, hold=None):
         """
         Run one loop of ``dt`` s; return (thrust / weight, pitch accel, roll accel).
 
         ``rc``: (roll, pitch, throttle) PWM, None where there is no input; ``attitude``
         (roll, pitch) [rad] and ``rates`` (roll rate, pitch rate) [rad/s], FRD.
         ``climb_throttle(rate)``: the throttle output the climb-rate controller asks
-        for ``rate`` [m/s] (LAND, guided without thrust).
+        for ``rate`` [m/s] (LAND, guided without thrust, ALT_HOLD, LOITER); ``hold``:
+        the (roll, pitch) [rad] that hold LOITER's position.
         """
         p, a = self.params, self.airframe
         self.time += dt
@@ -457,6 +493,20 @@ class ArduCopter:
                 throttle, positive, boost = self._guided_input(dt, climb_throttle)
                 zero = not positive
                 boost = boost and p.atc_angle_boost
+            elif self.mode in PILOT_CLIMB_MODES:
+                control = throttle_control_in(p.throttle, thr_pwm) if thr_pwm else 0
+                zero = control <= 0
+                climb = pilot_climb_rate(p, thr_pwm) if thr_pwm else 0.0
+                throttle = climb_throttle(climb) if climb_throttle else 0.0
+                amax = math.radians(min(p.angle_max_cd / 100.0, 85.0))
+                if self.mode == LOITER and hold is not None:
+                    roll_t, pitch_t = (clamp(a, -amax, amax) for a in hold)
+                else:
+                    roll_t = amax * norm_input_dz(p.roll, roll_pwm) if roll_pwm else 0.0
+                    pitch_t = amax * norm_input_dz(p.pitch, pitch_pwm) if pitch_pwm else 0.0
+                self.pitch.angle_input(pitch_t, dt)
+                self.roll.angle_input(roll_t, dt)
+                boost = p.atc_angle_boost
             else:
                 control = throttle_control_in(p.throttle, thr_pwm) if thr_pwm else 0
                 zero = control <= 0
@@ -500,7 +550,8 @@ class ArduCopter:
 
 # ------------------------------------------------------------ the firmware's rules
 
-MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', LAND: 'LAND', GUIDED_NOGPS: 'GUIDED_NOGPS'}
+MODE_NAMES = {STABILIZE: 'STABILIZE', ACRO: 'ACRO', ALT_HOLD: 'ALT_HOLD', LOITER: 'LOITER',
+              LAND: 'LAND', GUIDED_NOGPS: 'GUIDED_NOGPS'}
 
 
 def copter_params(values):
@@ -553,6 +604,8 @@ class RcInput:
         self.accepted = 0
         self.rejected = 0
         self.log = deque(maxlen=10000)   #: (time, sender system id, 18 values)
+        #: the pilot's radio (SITL's UDP 5501): channel -> PWM over the sticks at rest
+        self.pilot = {}
         self._pending = deque()      #: (apply time, channel, pwm or 0)
         self._overrides = {}         #: channel -> (pwm, time set)
         self._live = False           #: whether the throttle override was in force
@@ -607,12 +660,14 @@ class RcInput:
         self._live = live
 
     def _receiver(self, channel):
-        """Return the radio's PWM of ``channel`` with nobody on the sticks, or None."""
-        if not self.config.rc_receiver:
+        """Return the radio's PWM of ``channel``: the pilot's, or the sticks at rest; None."""
+        if not (self.config.rc_receiver or self.config.rc_in_port):
             return None
+        if channel in self.pilot:
+            return self.pilot[channel]
         p = self.params
         return {self.ROLL: p.roll.trim, self.PITCH: p.pitch.trim,
-                self.THROTTLE: p.throttle.low}.get(channel)
+                self.THROTTLE: p.throttle.low, FLTMODE_CHANNEL: 1800}.get(channel)
 
     def _apply_pending(self, now):
         while self._pending and self._pending[0][0] <= now + 1e-12:
@@ -655,6 +710,8 @@ class ArduPilotFirmware(Firmware):
         self.rc = RcInput(config, params, host.log_event)
         self.lander = LandDetector()
         self._rc_lost_since = None
+        self._switch = None          #: the mode switch's last position
+        self._loiter_at = None       #: LOITER's position: (x, y) [m]
 
     def heartbeat(self):
         """Return (MAV_AUTOPILOT_ARDUPILOTMEGA, the mode number)."""
@@ -695,8 +752,33 @@ class ArduPilotFirmware(Firmware):
         super().clear_failsafes()
         self._rc_lost_since = None
 
+    def _mode_switch(self, now):
+        """Follow the pilot's mode switch: a new position selects its FLTMODE."""
+        pwm = self.rc.pwm(FLTMODE_CHANNEL, now)
+        if pwm is None:
+            return
+        position = mode_switch_position(pwm)
+        if self._switch is not None and position != self._switch:
+            self.set_mode(FLTMODES[position], 'RC')
+        self._switch = position
+
+    def position_hold(self):
+        """Return LOITER's (roll, pitch) [rad] toward where it was entered, or None."""
+        if self.copter.mode != LOITER:
+            self._loiter_at = None
+            return None
+        x, vx = self.body.plant.ros_state()[:2]
+        y, vy, _ = self.body.cross_state()
+        if self._loiter_at is None:
+            self._loiter_at = (x, y)
+        ax = -(LOITER_KP * (x - self._loiter_at[0]) + LOITER_KD * vx)
+        ay = -(LOITER_KP * (y - self._loiter_at[1]) + LOITER_KD * vy)
+        g = 9.80665
+        return math.atan(ay / g), -math.atan(ax / g)    # FRD: nose down accelerates +x
+
     def inputs(self, now):
         """Return the sticks in force; RC_FS_TIMEOUT after they are gone, the radio failsafe."""
+        self._mode_switch(now)
         rc, copter = self.rc, self.copter
         throttle = rc.pwm(rc.THROTTLE, now)
         rc.note_expiry(now)

@@ -164,6 +164,10 @@ class Firmware:
         """Return the parameters it answers PARAM_REQUEST_READ for, by firmware name."""
         raise NotImplementedError
 
+    def position_hold(self):
+        """Return the (roll, pitch) [rad] a position-holding mode asks now, or None."""
+        return None
+
     # ------------------------------------------------------------------- loop
 
     def step(self, now, dt):
@@ -178,7 +182,7 @@ class Firmware:
             return hover * (1.0 + 2.0 * (climb - vz) / frames.GRAVITY)
         rc = self.inputs(now)
         thrust, pitch_acc, roll_acc = copter.update(dt, rc, body.ahrs_attitude(), rates,
-                                                    climb_throttle)
+                                                    climb_throttle, self.position_hold())
         if not (math.isfinite(thrust) and math.isfinite(pitch_acc) and math.isfinite(roll_acc)):
             return 0.0, 0.0, 0.0
         return thrust, pitch_acc, roll_acc

@@ -34,6 +34,8 @@ from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.crossaxis import cross_plane
 from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import load_signing_key, MavlinkLink
+from pvtol_bridge.modes import mode_name
+from pvtol_bridge.sender import mavlink
 from pvtol_control.core.controller import Controller
 from pvtol_control.nodes.paramspec import ParamError, whole_ratio
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
@@ -47,7 +49,8 @@ from pvtol_sim.runner import COLUMNS
 #: autopilot's own (ATTITUDE, ROS sign); ``wind_along``, ``wind_across`` the bridge's
 #: wind estimate [m/s] (nan while it does not drive).
 MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover',
-                             'attitude_pitch', 'wind_along', 'wind_across')
+                             'attitude_pitch', 'wind_along', 'wind_across', 'driving', 'mode')
+IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
 
@@ -71,7 +74,7 @@ def _pwm(sent, channel):
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
                      setpoint_steps=(), progress=None, flight_mode=None, log=None,
-                     sim_param_steps=()):
+                     sim_param_steps=(), engage=False, pilot=None):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
@@ -79,6 +82,13 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     can sit between the two).  ``setpoint_steps``: (time [s], x, z) setpoint changes;
     ``sim_param_steps``: (time [s], name, value) of SITL's SIM_WIND_* set on the vehicle
     simulator then, as a PARAM_SET to SITL would (a gust).
+
+    ``engage``: a safety pilot flies the vehicle up (the bridge neither arms nor asks
+    for a mode): the bridge is enabled once the vehicle is armed, in the air and in
+    ``flight_mode`` (STABILIZE unless given); the pilot's mode switch ending the
+    bridge's control ends nothing else (the rows go on, ``driving`` 0).  ``pilot(t,
+    vehicle, now)``, with the vehicle simulator: the pilot's hands, called each
+    control tick (the sticks: ``vehicle.firmware.rc.pilot``).
     ``progress(t, bridge, now)`` is called once a second, ``log(line)`` at each step of the
     handshake.  ``flight_mode`` ('STABILIZE',
     'ACRO') is requested before arming, and waited for.  Returns (rows, bridge, vehicle);
@@ -117,16 +127,18 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     flight = Flight(bridge, Controller(ccfg, scenario.setpoint), clock,
                     step_vehicle if vehicle is not None else None, log)
     try:
-        flight.connect(handshake_timeout, flight_mode)
-        enable = not external or arm
-        if enable:
+        flight.connect(handshake_timeout, None if engage else flight_mode)
+        enable = not external or arm or engage
+        if enable and not engage:
             flight.arm(handshake_timeout)
+        engage_mode = (flight_mode or 'STABILIZE').upper()
         rows = {name: [] for name in MAVLINK_COLUMNS}
         t0 = clock.now()
         steps = int(round(duration * physics))
         schedule = sorted(setpoint_steps)
         sim_schedule = sorted(sim_param_steps)
         last_progress = -math.inf
+        taken_over = None
         m = bridge.mapping
         for i in range(steps + 1):
             t = i * h
@@ -142,8 +154,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 _, name, value = sim_schedule.pop(0)
                 if not vehicle.set_sim_param(name, value):
                     raise ValueError(f'{name} is not a SIM_WIND_* parameter of the simulator')
+            if pilot is not None and vehicle is not None:
+                pilot(t, vehicle, now)
             u = flight.control(now, t)
-            if enable and not flight.enabled:
+            if enable and not flight.enabled and (not engage or _flying(bridge, engage_mode)):
                 flight.enable(now)
                 m = bridge.mapping
             sent = bridge.tick(now)
@@ -160,13 +174,19 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                    _pwm(sent, m.throttle.number), _pwm(sent, m.pitch.number),
                    _pwm(sent, m.roll.number), bridge.hover.hover(now),
                    -bridge.attitude.pitch if bridge.attitude else math.nan,
-                   *_wind(bridge))
+                   *_wind(bridge), float(bridge.state == 'driving'),
+                   float(bridge.custom_mode) if bridge.custom_mode is not None else math.nan)
             for name, value in zip(MAVLINK_COLUMNS, row):
                 rows[name].append(value)
             if progress is not None and t - last_progress >= 1.0:
                 last_progress = t
                 progress(t, bridge, now)
             if flight.enabled and not bridge.enabled:
+                if engage and (bridge.failsafe or '').startswith('mode changed'):
+                    if log is not None and taken_over is None:
+                        log(f'the pilot took over at t = {t:.2f} s: {bridge.failsafe}')
+                    taken_over = t
+                    continue
                 raise HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
                                      f'{bridge.failsafe}')
         flight.land()
@@ -178,6 +198,12 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     return rows, bridge, vehicle
 
 
+def _flying(bridge, mode):
+    """Whether the pilot has the vehicle armed, in the air and in ``mode`` (engagement)."""
+    return (bridge.armed and bridge.landed_state == IN_AIR
+            and mode_name(bridge.config.profile, bridge.custom_mode) == mode)
+
+
 def _wind(bridge):
     """Return the bridge's wind estimate (along, across) [m/s], nan while it does not drive."""
     wind = bridge.adapter.wind
@@ -187,7 +213,8 @@ def _wind(bridge):
 
 
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
-                  setpoint_steps=(), progress=None, flight_mode=None, log=None):
+                  setpoint_steps=(), progress=None, flight_mode=None, log=None,
+                  engage=False):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
@@ -209,7 +236,7 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       realtime=True, paths=(path,),
                                       handshake_timeout=120.0 if url else 15.0,
                                       setpoint_steps=setpoint_steps, progress=progress,
-                                      flight_mode=flight_mode, log=log)
+                                      flight_mode=flight_mode, log=log, engage=engage)
     except (HandshakeError, LinkError) as error:
         raise ParamError(f'mavlink backend: {error}') from None
     return rows

@@ -74,6 +74,8 @@ import math
 import operator
 import os
 import random
+import socket
+import struct
 import sys
 import time
 
@@ -132,6 +134,10 @@ VEHICLE_PARAMS = (
     ParamSpec('rc_receiver', False, 'a radio receiver with nobody on the sticks (throttle at '
               'minimum, roll and pitch centred) under the overrides, as SITL has; false: no '
               'RC input once the overrides are gone (the radio failsafe follows)'),
+    ParamSpec('rc_in_port', 0, "the pilot's radio, as SITL's: UDP on 127.0.0.1 at this port "
+              'takes datagrams of 8 or 16 little-endian uint16 PWM values (channels 1-8 or '
+              '1-16) and holds the last; implies rc_receiver (SITL: 5501; 0: none)', 0, 65535,
+              read_only=True),
     ParamSpec('rc_fs_timeout', 1.0, 'RC_FS_TIMEOUT: radio failsafe (LAND) this long after '
               'the RC input is gone [s]', 0.1, 10.0),
     ParamSpec('rc_latency', 0.02, 'from an override arriving to the firmware using it '
@@ -226,6 +232,7 @@ class VehicleConfig:
     com_of_loss_t: float = _DEFAULT['com_of_loss_t']
     rc_override_time: float = _DEFAULT['rc_override_time']
     rc_receiver: bool = _DEFAULT['rc_receiver']
+    rc_in_port: int = _DEFAULT['rc_in_port']
     rc_fs_timeout: float = _DEFAULT['rc_fs_timeout']
     rc_latency: float = _DEFAULT['rc_latency']
     loop_rate_hz: float = _DEFAULT['loop_rate_hz']
@@ -283,6 +290,11 @@ class Vehicle:
         self._rng = random.Random(config.seed)   #: the gust's and the telemetry noise's
         self.body = Body(config, sim_config, self._rng)
         self.firmware = make_firmware(self.body, self)
+        self._radio = None           #: the pilot's radio socket (``rc_in_port``)
+        if config.rc_in_port:
+            self._radio = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._radio.bind(('127.0.0.1', config.rc_in_port))
+            self._radio.setblocking(False)
 
     # ---------------------------------------------- what the runner and tests read
 
@@ -320,6 +332,7 @@ class Vehicle:
         """Hand every message that has arrived to the firmware."""
         self.now = now
         firmware = self.firmware
+        self._read_radio()
         for msg, address in self.link.receive():
             kind = msg.get_type()
             if kind == 'RC_CHANNELS_OVERRIDE':
@@ -339,6 +352,26 @@ class Vehicle:
             elif kind == 'MANUAL_CONTROL':
                 if msg.target in (0, self.config.system_id):
                     firmware.manual_control(msg, now)
+
+    def _read_radio(self):
+        """Take the pilot's datagrams (SITL's AP_RCProtocol_UDP: 8 or 16 uint16, LE)."""
+        while self._radio is not None:
+            try:
+                data = self._radio.recv(64)
+            except (BlockingIOError, OSError):
+                return
+            if len(data) not in (16, 32):
+                continue
+            pwm = struct.unpack(f'<{len(data) // 2}H', data)
+            self.firmware.rc.pilot.update(
+                {channel: value for channel, value in enumerate(pwm, start=1) if value})
+
+    def close(self):
+        """Close the link and the radio."""
+        self.link.close()
+        if self._radio is not None:
+            self._radio.close()
+            self._radio = None
 
     def _for_us(self, msg):
         return msg.target_system in (0, self.config.system_id)
@@ -597,7 +630,7 @@ def main(args=None):
     except KeyboardInterrupt:
         pass
     finally:
-        vehicle.link.close()
+        vehicle.close()
         if log is not None:
             log.close()
     return 0

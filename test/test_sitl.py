@@ -46,7 +46,8 @@ import subprocess
 import sys
 
 from pvtol_control.nodes.configfiles import find_config
-from pvtol_sim.figures import BOUNDS, failures, flight_figures
+from pvtol_sim.figures import BOUNDS, failures, flight_figures, GUST_BOUNDS
+from pvtol_sim.figures import TURBULENCE_BOUNDS, WIND_BOUNDS, wind_figures
 import pytest
 
 BINARY = os.environ.get('PVTOL_ARDUPILOT_SITL', '')
@@ -90,15 +91,17 @@ pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 
 STEP = (65.0, 1.0, 1.5)
 
 
-def _fly(mode, tmp_path, params=None, parm=None):
+def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.5,
+         duration=95):
     out = tmp_path / f'{mode}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
-              '--mavlink-url', 'tcp:127.0.0.1:5760', '--arm',
+              '--mavlink-url', 'tcp:127.0.0.1:5760', '--engage' if engage else '--arm',
               '--mavlink-params', str(params or find_config('mavlink_ardupilot_sitl.yaml')),
-              '--flight-mode', mode, '--setpoint', '0', '1.5',
-              '--setpoint-step', *(str(v) for v in STEP), '--duration', '95',
-              '--csv', str(out), '--no-plot']
-    done = _beside_sitl(runner, tmp_path, parm=parm)
+              '--flight-mode', mode, '--setpoint', '0', str(z),
+              '--duration', str(duration), '--csv', str(out), '--no-plot']
+    if not engage:
+        runner[-4:-4] = ['--setpoint-step', *(str(v) for v in STEP)]
+    done = _beside_sitl(runner, tmp_path, parm=parm, beside=beside)
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     with open(out, newline='') as stream:
         reader = csv.DictReader(stream)
@@ -109,12 +112,20 @@ def _fly(mode, tmp_path, params=None, parm=None):
     return summary, rows
 
 
-def _beside_sitl(command, folder, timeout=420, parm=None, expect_ok=True):
-    """Run ``command`` in a private network namespace with SITL started beside it."""
+def _beside_sitl(command, folder, timeout=420, parm=None, expect_ok=True, beside=None):
+    """
+    Run ``command`` in a private network namespace with SITL started beside it.
+
+    ``beside``: another command run there too (``sitl_pilot.py``), its output in
+    beside.log in ``folder``.
+    """
     sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(parm or _parm()),
             '-I0']
+    extra = ''
+    if beside:
+        extra = '{ ' + ' '.join(_quote(a) for a in beside) + ' > beside.log 2>&1 & } ; '
     script = ('ip link set lo up && cd "$1" && shift && '
-              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && '
+              '{ "$@" > sitl.log 2>&1 & sitl=$!; } && sleep 2 && ' + extra +
               f'{" ".join(_quote(a) for a in command)}; status=$?; '
               'kill "$sitl" 2>/dev/null; wait "$sitl"; exit $status')
     done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(folder), *sitl],
@@ -206,3 +217,82 @@ def test_arducopter_sitl_refuses_attitude_targets_without_guid_options_bit_3(tmp
     print(done.stderr.strip().splitlines()[-1])
     assert done.returncode != 0
     assert 'GUID_OPTIONS is 0: bit 3' in done.stderr
+
+
+# ------------------------------------------------------------ flying in wind (issue 16)
+
+PILOT = str(Path(__file__).resolve().parent / 'sitl_pilot.py')
+
+
+def _parm_with(tmp_path, lines, base=None):
+    """Return copter.parm (or ``base``) with ``lines`` {name: value} appended."""
+    parm = tmp_path / 'wind.parm'
+    parm.write_text((base or _parm()).read_text() + '\n'
+                    + ''.join(f'{k} {v}\n' for k, v in lines.items()))
+    return parm
+
+
+def _wind_report(title, tmp_path, figures):
+    _report(title, figures)
+    print('  beside:', (tmp_path / 'beside.log').read_text()[-600:]
+          if (tmp_path / 'beside.log').exists() else '')
+
+
+WIND_FROM = {'ahead': 353, 'side': 83}          #: SITL's quad faces 353 degrees
+
+
+@pytest.mark.parametrize('mode, interface, side', [
+    ('stabilize', 'rc_override', 'ahead'), ('stabilize', 'rc_override', 'side'),
+    ('acro', 'rc_override', 'ahead'), ('stabilize', 'attitude_target', 'side')])
+def test_arducopter_sitl_holds_the_setpoint_in_a_steady_3_m_s_wind(mode, interface, side,
+                                                                   tmp_path):
+    wind = {'SIM_WIND_T': 1, 'SIM_WIND_SPD': 3, 'SIM_WIND_DIR': WIND_FROM[side]}
+    params = None
+    base = None
+    if interface == 'attitude_target':
+        params, base = _attitude_target_setup(tmp_path, 8)
+    summary, rows = _fly(mode, tmp_path, params, _parm_with(tmp_path, wind, base))
+    figures = wind_figures(rows, (0.0, 1.5), (STEP,), wind=3.0)
+    _wind_report(f'3 m/s from {side}, {mode.upper()}, {interface}', tmp_path, figures)
+    assert not failures(figures, WIND_BOUNDS), failures(figures, WIND_BOUNDS)
+
+
+def test_arducopter_sitl_in_turbulence(tmp_path):
+    wind = {'SIM_WIND_T': 1, 'SIM_WIND_SPD': 3, 'SIM_WIND_DIR': 353, 'SIM_WIND_TURB': 1}
+    summary, rows = _fly('stabilize', tmp_path, parm=_parm_with(tmp_path, wind))
+    figures = wind_figures(rows, (0.0, 1.5), (STEP,))
+    _wind_report('3 m/s from ahead, turbulence 1', tmp_path, figures)
+    assert not failures(figures, TURBULENCE_BOUNDS), failures(figures, TURBULENCE_BOUNDS)
+
+
+def test_arducopter_sitl_after_a_gust_from_still_air_to_4_m_s(tmp_path):
+    wind = {'SIM_WIND_T': 1, 'SIM_WIND_SPD': 0, 'SIM_WIND_DIR': 353}
+    beside = [sys.executable, PILOT, 'gust', '30', 'SIM_WIND_SPD', '4']
+    summary, rows = _fly('stabilize', tmp_path, parm=_parm_with(tmp_path, wind),
+                         beside=beside)
+    figures = wind_figures(rows, (0.0, 1.5), (STEP,), gust_time=30.0)
+    _wind_report('gust 0 -> 4 m/s at 30 s', tmp_path, figures)
+    assert not failures(figures, GUST_BOUNDS), failures(figures, GUST_BOUNDS)
+
+
+def test_arducopter_sitl_a_safety_pilot_hands_over_in_the_air_and_takes_back(tmp_path):
+    """The pilot (SITL's radio) flies up in ALT_HOLD, STABILIZE, the bridge engages."""
+    beside = [sys.executable, PILOT, 'pilot', '60']
+    summary, rows = _fly('stabilize', tmp_path, beside=beside, engage=True, z=2.0,
+                         duration=150)
+    log = (tmp_path / 'beside.log').read_text()
+    print(log[-800:])
+    t, z, driving, mode = rows['t'], rows['z'], rows['driving'], rows['mode']
+    engaged = next(i for i, d in enumerate(driving) if d == 1.0)
+    released = next(i for i in range(engaged, len(t)) if driving[i] == 0.0)
+    during = range(engaged, released)
+    z0 = z[engaged]
+    print(f'engaged at {z0:.3f} m climbing {rows["vz"][engaged]:.2f} m/s; lowest '
+          f'{min(z[i] for i in during):.3f}, highest {max(z[i] for i in during):.3f}')
+    assert min(z[i] for i in during) > z0 - 0.3
+    assert max(z[i] for i in during) < 2.0 + 0.3
+    hold = [i for i in during if t[i] >= t[released] - 15.0]
+    assert sum(abs(z[i] - 2.0) for i in hold) / len(hold) < 0.1
+    back = next(i for i in range(released, len(t)) if t[i] >= t[released] + 1.0)
+    assert mode[back] == 5 and math.isnan(rows['throttle_pwm'][back])   # LOITER, released
+    assert 'mode 1 s later 5' in log

@@ -15,7 +15,7 @@
 """
 The real-autopilot flight through ``ros2 launch`` (run by test_sitl.py, inside the namespace).
 
-    python3 sitl_ros_flight.py SCENARIO.yaml MAVLINK.yaml OUT.json
+    python3 sitl_ros_flight.py SCENARIO.yaml MAVLINK.yaml OUT.json [--engage]
 
 launches ``pvtol.launch.py backend:=mavlink vehicle_url:=tcp:127.0.0.1:5760`` (the
 controller and the bridge node against the SITL started beside it), waits for the
@@ -24,6 +24,13 @@ bridge's link, the autopilot's parameters and telemetry, arms through ``~/arm``
 ``~/enable``, steps the setpoint to x = 1 m at 65 s on ``setpoint``, and records the
 bridge's ``pose`` and ``~/mavlink_out`` until 95 s.  It writes the rows and the flight
 figures (``pvtol_sim.figures``) as JSON, and says on stderr what it waits for.
+
+With ``--engage`` a safety pilot flies (``sitl_pilot.py pilot`` beside it): nothing is
+armed, ``~/enable`` is called once the bridge's /diagnostics shows the vehicle armed in
+STABILIZE and ``pose`` is above 1.5 m, and the flight ends when the pilot's switch to
+LOITER ends the bridge's control.  The JSON then holds the height at engagement, the
+lowest and highest point while the bridge drove, the mean |z - 2| over its last 15 s,
+the failsafe that ended it and how many frames asked for a mode after the enable.
 """
 
 import json
@@ -52,7 +59,7 @@ def say(text):
     print(f'[sitl_ros_flight] {text}', file=sys.stderr, flush=True)
 
 
-def main(scenario, mavlink, out_path):
+def main(scenario, mavlink, out_path, engage=False):
     launch = subprocess.Popen(
         ['ros2', 'launch', 'pvtol_control', 'pvtol.launch.py', 'backend:=mavlink',
          f'namespace:={NS}', f'params_file:={scenario}', f'mavlink_params_file:={mavlink}',
@@ -60,16 +67,20 @@ def main(scenario, mavlink, out_path):
     rclpy.init()
     node = rclpy.create_node('pvtol_sitl_probe')
     reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    state = {'pose': None, 'diag': {}, 'rows': []}
+    state = {'pose': None, 'diag': {}, 'rows': [], 'modes_asked': 0, 'heights': []}
     t0 = [None]
 
     def on_pose(msg):
         state['pose'] = msg
+        if t0[0] is not None:
+            state['heights'].append((time.monotonic() - t0[0], msg.pose.position.z))
 
     def on_out(msg):
         pose = state['pose']
         if t0[0] is None or pose is None:
             return
+        if len(msg.data) == 1:          # a custom mode the bridge asks for
+            state['modes_asked'] += 1
         q = pose.pose.orientation
         p = pose.pose.position
         pwm = msg.data[1] if len(msg.data) == 18 else 0
@@ -100,6 +111,8 @@ def main(scenario, mavlink, out_path):
         return future.result()
 
     try:
+        if engage:
+            return _engaged(node, state, t0, call, spin_until, out_path)
         say('waiting for the link, the autopilot parameters and telemetry')
         if not spin_until(lambda: state['diag'].get('autopilot_params') == 'in force'
                           and state['pose'] is not None, 150.0):
@@ -145,5 +158,33 @@ def main(scenario, mavlink, out_path):
     return 0
 
 
+def _engaged(node, state, t0, call, spin_until, out_path):
+    """Fly the safety pilot's start: enable only, in the air; the pilot's switch ends it."""
+    say('waiting for the pilot: armed, STABILIZE, above 1.5 m')
+    if not spin_until(lambda: state['diag'].get('armed') == 'True'
+                      and state['diag'].get('mode') == 'STABILIZE'
+                      and state['pose'] is not None and state['pose'].pose.position.z > 1.5,
+                      300.0):
+        raise RuntimeError(f'the pilot never handed over: {state["diag"]}')
+    z0 = state['pose'].pose.position.z
+    res = call('enable', True)
+    if not res.success:
+        raise RuntimeError(f'enable refused: {res.message}')
+    say(res.message)
+    t0[0] = time.monotonic()
+    spin_until(lambda: state['diag'].get('failsafe', '').startswith('mode changed'), 200.0)
+    ended = time.monotonic() - t0[0]
+    spin_until(lambda: False, 2.0)
+    heights = [z for t, z in state['heights'] if t <= ended]
+    last = [z for t, z in state['heights'] if ended - 15.0 <= t <= ended]
+    result = {'engaged_z': z0, 'lowest': min(heights), 'highest': max(heights),
+              'z_error': sum(abs(z - 2.0) for z in last) / max(len(last), 1),
+              'failsafe': state['diag'].get('failsafe', ''), 'driven_s': ended,
+              'modes_asked': state['modes_asked'], 'mode': state['diag'].get('mode')}
+    with open(out_path, 'w') as stream:
+        json.dump(result, stream)
+    return 0
+
+
 if __name__ == '__main__':
-    sys.exit(main(*sys.argv[1:4]))
+    sys.exit(main(*sys.argv[1:4], engage='--engage' in sys.argv[4:]))

@@ -296,3 +296,30 @@ def test_arducopter_sitl_a_safety_pilot_hands_over_in_the_air_and_takes_back(tmp
     back = next(i for i in range(released, len(t)) if t[i] >= t[released] + 1.0)
     assert mode[back] == 5 and math.isnan(rows['throttle_pwm'][back])   # LOITER, released
     assert 'mode 1 s later 5' in log
+
+
+def test_arducopter_sitl_the_airborne_start_through_ros2_launch_with_enable_only(tmp_path):
+    """The same safety pilot; the bridge node and the controller through ros2 launch."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from ros_env import UNAVAILABLE
+    if UNAVAILABLE:
+        pytest.skip(UNAVAILABLE)
+    import yaml
+    with open(find_config('paper.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 2.0
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(yaml.safe_dump(doc))
+    out = tmp_path / 'ros.json'
+    flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
+              str(scenario), str(find_config('mavlink_ardupilot_sitl.yaml')), str(out),
+              '--engage']
+    _beside_sitl(flight, tmp_path, beside=[sys.executable, PILOT, 'pilot', '60'])
+    result = json.loads(out.read_text())
+    print('through ros2 launch:', result)
+    print((tmp_path / 'beside.log').read_text()[-600:])
+    assert result['lowest'] > result['engaged_z'] - 0.3
+    assert result['highest'] < 2.0 + 0.3
+    assert result['z_error'] < 0.1
+    assert result['failsafe'].startswith('mode changed to LOITER')
+    assert result['modes_asked'] == 0 and result['mode'] == 'LOITER'

@@ -156,8 +156,8 @@ def test_arducopter_sitl_holds_the_setpoint_and_follows_a_step(mode, tmp_path):
     assert all(math.isfinite(v) for v in rows['pitch_pwm'] if v == v)
 
 
-def test_arducopter_sitl_through_ros2_launch(tmp_path):
-    """The same flight (STABILIZE) through ros2 launch: the bridge node and the controller."""
+def _ros_scenario(tmp_path, z):
+    """Skip without ROS; return the paper's scenario with the controller's setpoint at z."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from ros_env import UNAVAILABLE
     if UNAVAILABLE:
@@ -165,9 +165,15 @@ def test_arducopter_sitl_through_ros2_launch(tmp_path):
     import yaml
     with open(find_config('paper.yaml')) as stream:
         doc = yaml.safe_load(stream)
-    doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 1.5
+    doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = z
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text(yaml.safe_dump(doc))
+    return scenario
+
+
+def test_arducopter_sitl_through_ros2_launch(tmp_path):
+    """The same flight (STABILIZE) through ros2 launch: the bridge node and the controller."""
+    scenario = _ros_scenario(tmp_path, 1.5)
     out = tmp_path / 'ros.json'
     flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
               str(scenario), str(find_config('mavlink_ardupilot_sitl.yaml')), str(out)]
@@ -300,16 +306,7 @@ def test_arducopter_sitl_a_safety_pilot_hands_over_in_the_air_and_takes_back(tmp
 
 def test_arducopter_sitl_the_airborne_start_through_ros2_launch_with_enable_only(tmp_path):
     """The same safety pilot; the bridge node and the controller through ros2 launch."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from ros_env import UNAVAILABLE
-    if UNAVAILABLE:
-        pytest.skip(UNAVAILABLE)
-    import yaml
-    with open(find_config('paper.yaml')) as stream:
-        doc = yaml.safe_load(stream)
-    doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 2.0
-    scenario = tmp_path / 'scenario.yaml'
-    scenario.write_text(yaml.safe_dump(doc))
+    scenario = _ros_scenario(tmp_path, 2.0)
     out = tmp_path / 'ros.json'
     flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
               str(scenario), str(find_config('mavlink_ardupilot_sitl.yaml')), str(out),

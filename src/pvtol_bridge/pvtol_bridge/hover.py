@@ -61,6 +61,8 @@ from collections import deque
 from dataclasses import dataclass
 import math
 
+from pvtol_bridge import kalman
+
 GRAVITY = 9.80665
 
 
@@ -312,41 +314,19 @@ class HoverEstimator:
         if dt <= 0.0:
             return
         cfg = self.config
-        vz, b = self._x
-        a = 1.0 - cfg.vertical_drag * dt           # d vz+ / d vz
-        f = GRAVITY * k * dt                       # d vz+ / d b
-        self._x = [a * vz + GRAVITY * (k * b - 1.0) * dt, b]
-        (p00, p01), (p10, p11) = self._p
-        # P = F P F^T + Q with F = [[a, f], [0, 1]]
-        n00 = a * a * p00 + a * f * (p10 + p01) + f * f * p11 + cfg.accel_noise ** 2 * dt
-        n01 = a * p01 + f * p11
-        n11 = p11 + (cfg.drift * b) ** 2 * dt
-        self._p = [[n00, n01], [n01, n11]]
+        b = self._x[1]
+        # vz+ = a vz + g (k b - 1) dt
+        self._x, self._p = kalman.predict(self._x, self._p, 1.0 - cfg.vertical_drag * dt,
+                                          GRAVITY * k * dt, -GRAVITY * dt,
+                                          cfg.accel_noise ** 2 * dt, (cfg.drift * b) ** 2 * dt)
 
     def _correct(self, vz_measured, learn):
         cfg = self.config
-        (p00, p01), (_, p11) = self._p
-        r = cfg.velocity_noise ** 2
-        s = p00 + r
-        innovation = vz_measured - self._x[0]
-        if innovation * innovation > cfg.gate * cfg.gate * s:
-            # an outlier (an estimator reset, a bump): take the measured vz, learn nothing
-            self._x = [vz_measured, self._x[1]]
-            self._p = [[r, 0.0], [0.0, p11]]
-            self.outliers += 1
-            return
-        k0 = p00 / s
-        k1 = p01 / s if learn else 0.0
-        vz = self._x[0] + k0 * innovation
-        b = self._x[1] + k1 * innovation
+        self._x, self._p, outlier = kalman.correct(self._x, self._p, vz_measured,
+                                                   cfg.velocity_noise ** 2, cfg.gate, learn)
+        self.outliers += outlier
         b_low, b_high = 1.0 / self.high, 1.0 / self.low
-        b = min(max(b, b_low), b_high)
-        self._x = [vz, b]
-        if learn:
-            self._p = [[(1.0 - k0) * p00, (1.0 - k0) * p01],
-                       [(1.0 - k0) * p01, p11 - k1 * p01]]
-        else:
-            self._p = [[(1.0 - k0) * p00, 0.0], [0.0, p11]]
+        self._x[1] = min(max(self._x[1], b_low), b_high)
 
     def status(self, now):
         """Return the estimate's state for /diagnostics."""

@@ -51,6 +51,7 @@ is an argument.
 from dataclasses import dataclass
 import math
 
+from pvtol_bridge import kalman
 from pvtol_bridge.hover import GRAVITY
 
 AXES = ('along', 'across')
@@ -88,7 +89,7 @@ class WindConfig:
 
 
 class AxisFilter:
-    """Kalman filter on [v, f] of one axis: v' = a - c v + f, a the tilt's acceleration."""
+    """Kalman filter on [v, f] of one axis (``kalman``): v' = a - c v + f, a the tilt's."""
 
     def __init__(self, config):
         self.config = config
@@ -107,37 +108,16 @@ class AxisFilter:
         if dt <= 0.0:
             return
         cfg = self.config
-        v, f = self.x
-        a = 1.0 - cfg.drag * dt
-        self.x = [a * v + (accel + f) * dt, f]
-        (p00, p01), (_, p11) = self.p
-        # P = F P F^T + Q with F = [[a, dt], [0, 1]]
-        n00 = a * a * p00 + 2.0 * a * dt * p01 + dt * dt * p11 + cfg.accel_noise ** 2 * dt
-        n01 = a * p01 + dt * p11
-        n11 = p11 + cfg.drift ** 2 * dt
-        self.p = [[n00, n01], [n01, n11]]
+        # v+ = (1 - c dt) v + dt f + accel dt
+        self.x, self.p = kalman.predict(self.x, self.p, 1.0 - cfg.drag * dt, dt, accel * dt,
+                                        cfg.accel_noise ** 2 * dt, cfg.drift ** 2 * dt)
 
     def correct(self, v_measured, learn):
         """Take a measured velocity; ``learn`` False keeps f (the ground holds the vehicle)."""
         cfg = self.config
-        (p00, p01), (_, p11) = self.p
-        r = cfg.velocity_noise ** 2
-        s = p00 + r
-        innovation = v_measured - self.x[0]
-        if innovation * innovation > cfg.gate * cfg.gate * s:
-            # an outlier (an estimator reset, a bump): take the measured v, learn nothing
-            self.x = [v_measured, self.x[1]]
-            self.p = [[r, 0.0], [0.0, p11]]
-            self.outliers += 1
-            return
-        k0 = p00 / s
-        k1 = p01 / s if learn else 0.0
-        self.x = [self.x[0] + k0 * innovation, self.x[1] + k1 * innovation]
-        if learn:
-            self.p = [[(1.0 - k0) * p00, (1.0 - k0) * p01],
-                      [(1.0 - k0) * p01, p11 - k1 * p01]]
-        else:
-            self.p = [[(1.0 - k0) * p00, 0.0], [0.0, p11]]
+        self.x, self.p, outlier = kalman.correct(self.x, self.p, v_measured,
+                                                 cfg.velocity_noise ** 2, cfg.gate, learn)
+        self.outliers += outlier
 
     @property
     def force(self):

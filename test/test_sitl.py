@@ -100,7 +100,8 @@ def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.
               '--flight-mode', mode, '--setpoint', '0', str(z),
               '--duration', str(duration), '--csv', str(out), '--no-plot']
     if not engage:
-        runner[-4:-4] = ['--setpoint-step', *(str(v) for v in STEP)]
+        at = runner.index('--duration')
+        runner[at:at] = ['--setpoint-step', *(str(v) for v in STEP)]
     done = _beside_sitl(runner, tmp_path, parm=parm, beside=beside)
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     with open(out, newline='') as stream:

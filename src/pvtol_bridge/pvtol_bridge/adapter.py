@@ -109,6 +109,7 @@ ARREST_GAIN = 1.0                       #: [1/s] braking along the plane after l
 ARREST_SPEED = 0.1                      #: [m/s] below this the controller's u2 takes over
 ARREST_MAX = 10.0                       #: [s] the longest the arrest along the plane lasts
 ARREST_TILT = math.radians(10.0)        #: the largest braking tilt
+ARREST_OMEGA = 4.0                      #: [rad/s] the reference is steered to it this fast
 
 
 def _clamp(value, low=-1.0, high=1.0):
@@ -188,19 +189,20 @@ class VehicleAdapter:
         """
         Hand the wind's force the bounded tilt cancels to the telemetry (``force``).
 
-        ``force_seen`` follows it with the attitude loop's lag (lead1 of the pitch model,
-        at least 0.05 s); ``follow``: at once (a start from a vehicle already leaning).
+        It goes to the setpoints at once (a gust is stopped only if it is met at once);
+        ``force_seen``, what the controller's pitch has taken off, follows it through
+        the calibrated attitude loop, as the vehicle leans.  ``follow``: at once (a start
+        from a vehicle already leaning, or the end).
         """
         tel = self.telemetry
-        estimate = (self.wind.compensated(0), self.wind.compensated(1))
+        tel.force = (self.wind.compensated(0), self.wind.compensated(1))
         last, self._compensated_at = self._compensated_at, now
-        if follow or last is None or now is None or now <= last:
-            if follow:
-                tel.force = tel.force_seen = estimate
-                tel.force_seen_rate = (0.0, 0.0)
-                self._lag = [estimate, estimate]
+        if follow:
+            tel.force_seen, tel.force_seen_rate = tel.force, (0.0, 0.0)
+            self._lag = [tel.force, tel.force]
             return
-        tel.force = estimate      # at once: a gust is stopped only if it is met at once
+        if last is None or now is None or now <= last:
+            return
         # the calibrated loop 1 / ((tau1 s + 1)(tau2 s + 1)), lead1 = tau1 + tau2 and
         # lead2 = tau1 tau2 (attitude: ``angle``; the rate model's lag is lead1 alone)
         m = self.pitch.model
@@ -241,7 +243,8 @@ class VehicleAdapter:
             return u2
         vx = self.telemetry.velocity()[0]
         target = max(-ARREST_TILT, min(ARREST_TILT, math.atan(-ARREST_GAIN * vx / GRAVITY)))
-        return 16.0 * (target - self.pitch.theta) - 8.0 * self.pitch.rate
+        w = ARREST_OMEGA               # critically damped
+        return w * w * (target - self.pitch.theta) - 2.0 * w * self.pitch.rate
 
     def _cross_angle(self, airborne):
         """Return the out-of-plane hold's roll [rad, autopilot sign], or None (off, ground)."""

@@ -34,6 +34,8 @@ from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.crossaxis import cross_plane
 from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import load_signing_key, MavlinkLink
+from pvtol_bridge.modes import mode_name
+from pvtol_bridge.sender import mavlink
 from pvtol_control.core.controller import Controller
 from pvtol_control.nodes.paramspec import ParamError, whole_ratio
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
@@ -47,7 +49,8 @@ from pvtol_sim.runner import COLUMNS
 #: autopilot's own (ATTITUDE, ROS sign); ``wind_along``, ``wind_across`` the bridge's
 #: wind estimate [m/s] (nan while it does not drive).
 MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover',
-                             'attitude_pitch', 'wind_along', 'wind_across')
+                             'attitude_pitch', 'wind_along', 'wind_across', 'driving', 'mode')
+IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
 
@@ -71,7 +74,7 @@ def _pwm(sent, channel):
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
                      setpoint_steps=(), progress=None, flight_mode=None, log=None,
-                     sim_param_steps=(), from_rest=False):
+                     sim_param_steps=(), engage=False, pilot=None, from_rest=False):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
@@ -79,12 +82,20 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     can sit between the two).  ``setpoint_steps``: (time [s], x, z) setpoint changes;
     ``sim_param_steps``: (time [s], name, value) of SITL's SIM_WIND_* set on the vehicle
     simulator then, as a PARAM_SET to SITL would (a gust).
+
+    ``engage``: a safety pilot flies the vehicle up (the bridge neither arms nor asks
+    for a mode): the bridge is enabled once the vehicle is armed, in the air and in
+    ``flight_mode`` (STABILIZE unless given); the pilot's mode switch ending the
+    bridge's control ends nothing else (the rows go on, ``driving`` 0).  ``pilot(t,
+    vehicle, now)``, with the vehicle simulator: the pilot's hands, called each
+    control tick (the sticks: ``vehicle.firmware.rc.pilot``).
     ``progress(t, bridge, now)`` is called once a second, ``log(line)`` at each step of the
     handshake.  ``flight_mode`` ('STABILIZE',
     'ACRO'; PX4: STABILIZED) is requested before arming, and waited for.  ``from_rest``:
     the setpoints, and the rows' x and z, are relative to where the vehicle stood when
-    armed (PX4's local origin is not its take-off point: SIH's z at rest was -0.8 to
-    +0.6 m from boot to boot).  Returns (rows, bridge, vehicle);
+    the bridge armed it (with ``engage``: at connect; PX4's local origin is not its
+    take-off point: SIH's z at rest was -0.8 to +0.6 m from boot to boot).  Returns
+    (rows, bridge, vehicle);
     vehicle is None with ``url``.  Raises HandshakeError if the vehicle never locks,
     sends its parameters and telemetry, arms or accepts the enable, or if the bridge
     stops driving during the flight.
@@ -120,21 +131,23 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     flight = Flight(bridge, Controller(ccfg, scenario.setpoint), clock,
                     step_vehicle if vehicle is not None else None, log)
     try:
-        flight.connect(handshake_timeout, flight_mode)
-        enable = not external or arm
-        if enable:
+        flight.connect(handshake_timeout, None if engage else flight_mode)
+        enable = not external or arm or engage
+        if enable and not engage:
             flight.arm(handshake_timeout)
         rest = (0.0, 0.0)
         if from_rest and flight.pose is not None:
             rest = (flight.pose.x, flight.pose.z)
             flight.controller.set_setpoint(scenario.setpoint[0] + rest[0],
                                            scenario.setpoint[1] + rest[1])
+        engage_mode = (flight_mode or 'STABILIZE').upper()
         rows = {name: [] for name in MAVLINK_COLUMNS}
         t0 = clock.now()
         steps = int(round(duration * physics))
         schedule = sorted(setpoint_steps)
         sim_schedule = sorted(sim_param_steps)
         last_progress = -math.inf
+        taken_over = None
         m = bridge.mapping
         for i in range(steps + 1):
             t = i * h
@@ -151,8 +164,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 _, name, value = sim_schedule.pop(0)
                 if not vehicle.set_sim_param(name, value):
                     raise ValueError(f'{name} is not a SIM_WIND_* parameter of the simulator')
+            if pilot is not None and vehicle is not None:
+                pilot(t, vehicle, now)
             u = flight.control(now, t)
-            if enable and not flight.enabled:
+            if enable and not flight.enabled and (not engage or _flying(bridge, engage_mode)):
                 flight.enable(now)
                 m = bridge.mapping
             sent = bridge.tick(now)
@@ -170,13 +185,19 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                    _pwm(sent, m.throttle.number), _pwm(sent, m.pitch.number),
                    _pwm(sent, m.roll.number), bridge.hover.hover(now),
                    -bridge.attitude.pitch if bridge.attitude else math.nan,
-                   *_wind(bridge))
+                   *_wind(bridge), float(bridge.state == 'driving'),
+                   float(bridge.custom_mode) if bridge.custom_mode is not None else math.nan)
             for name, value in zip(MAVLINK_COLUMNS, row):
                 rows[name].append(value)
             if progress is not None and t - last_progress >= 1.0:
                 last_progress = t
                 progress(t, bridge, now)
             if flight.enabled and not bridge.enabled:
+                if engage and (bridge.failsafe or '').startswith('mode changed'):
+                    if log is not None and taken_over is None:
+                        log(f'the pilot took over at t = {t:.2f} s: {bridge.failsafe}')
+                    taken_over = t
+                    continue
                 raise HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
                                      f'{bridge.failsafe}')
         flight.land()
@@ -186,6 +207,12 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         if vehicle is not None:
             vehicle.link.close()
     return rows, bridge, vehicle
+
+
+def _flying(bridge, mode):
+    """Whether the pilot has the vehicle armed, in the air and in ``mode`` (engagement)."""
+    return (bridge.armed and bridge.landed_state == IN_AIR
+            and mode_name(bridge.config.profile, bridge.custom_mode) == mode)
 
 
 def _wind(bridge):
@@ -198,7 +225,7 @@ def _wind(bridge):
 
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
                   setpoint_steps=(), progress=None, flight_mode=None, log=None,
-                  from_rest=False):
+                  engage=False, from_rest=False):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
@@ -220,7 +247,8 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       realtime=True, paths=(path,),
                                       handshake_timeout=120.0 if url else 15.0,
                                       setpoint_steps=setpoint_steps, progress=progress,
-                                      flight_mode=flight_mode, log=log, from_rest=from_rest)
+                                      flight_mode=flight_mode, log=log, engage=engage,
+                                      from_rest=from_rest)
     except (HandshakeError, LinkError) as error:
         raise ParamError(f'mavlink backend: {error}') from None
     return rows

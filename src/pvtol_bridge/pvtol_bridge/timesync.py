@@ -40,7 +40,13 @@ Rules:
   0.9 s too old.  So the window is cut into ``bucket``-long pieces, the smallest delay
   of each kept, and the offset is the line under those minima: its slope the least
   squares one of the minima (the rate difference, at most ``max_skew``), placed at the
-  lowest of them; with less than ``MIN_BUCKETS`` of them, the plain minimum.
+  lowest of them; with less than ``MIN_BUCKETS`` of them, the plain minimum;
+- and a rate that changes: PX4 SITL's ran slower while it booted and armed than later
+  (measured 2026-12-18: arrival - boot grew 6 % for 6 s after arming, then the fitted
+  slope fell to 3 % and the line, placed at the window's oldest minimum, stamped every
+  sample 0.38 s too old: the controller stopped on stale input).  So the line is
+  placed at the lowest minimum of the last ``anchor`` seconds only; a slope that lags
+  a change costs at most its error times ``anchor``.
 
 Pure: times in, times out; the caller's clock is the reference (monotonic).
 """
@@ -55,12 +61,15 @@ MIN_BUCKETS = 4           #: bucket minima needed before the rate difference is 
 class BootClock:
     """Minimum-delay estimate of (our clock - the autopilot's boot clock), rate included."""
 
-    def __init__(self, window=10.0, reboot_jump=1.0, bucket=0.5, max_skew=0.2):
+    def __init__(self, window=10.0, reboot_jump=1.0, bucket=0.5, max_skew=0.2, anchor=1.5):
         if not (math.isfinite(window) and window > 0.0 and reboot_jump > 0.0):
             raise ValueError('window and reboot_jump must be positive')
         if not (0.0 < bucket <= window and 0.0 <= max_skew < 1.0):
             raise ValueError('bucket must be in (0, window] and max_skew in [0, 1)')
+        if not (math.isfinite(anchor) and anchor > 0.0):
+            raise ValueError('anchor must be positive')
         self.window = window
+        self.anchor = anchor
         self.reboot_jump = reboot_jump
         self.bucket = bucket
         self.max_skew = max_skew
@@ -103,7 +112,8 @@ class BootClock:
             while buckets[0][0] < arrival - self.window:
                 buckets.popleft()
             self.skew = self._slope()
-        self.offset = min(d + self.skew * (arrival - a) for _, a, d in buckets)
+        self.offset = min(d + self.skew * (arrival - a) for start, a, d in buckets
+                          if start >= arrival - self.anchor or start == buckets[-1][0])
         self._at = arrival
         taken = boot + self.offset                  # the line at the arrival, then at
         taken -= self.skew * (arrival - taken)      # the moment the sample was taken

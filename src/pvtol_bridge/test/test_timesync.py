@@ -79,3 +79,18 @@ def test_it_follows_a_clock_that_runs_slower_than_ours():
     assert clock.skew == pytest.approx(0.09, abs=0.002)
     assert all(stamp <= arrival for _, arrival, stamp in samples)
     assert clock.reboots == 0
+
+
+def test_it_follows_a_clock_whose_rate_changes():
+    # PX4 SITL after arming: 6 % slow for 6 s, then as fast as ours (measured, roughly)
+    clock = BootClock()
+    slow = stream(clock, 0.0, 400, drift=-0.06)                  # 8 s
+    boot0 = 400 * 0.02 * 0.94
+    after = stream(clock, 8.0, 1000, boot0=boot0, seed=2)       # 20 s at our rate
+    errors = [stamp - taken for taken, _, stamp in slow[150:] + after]
+    # placed at the window's oldest minimum, the line stamped 0.38 s too old on PX4; now
+    # only the slope's lag shows, on the safe side (too new, never after the arrival)
+    assert min(errors) > -0.005 and max(errors) < 0.04
+    late = [stamp - taken for taken, _, stamp in after if taken > 20.0]
+    assert max(abs(e) for e in late) < 0.003
+    assert all(stamp <= arrival for _, arrival, stamp in slow + after)

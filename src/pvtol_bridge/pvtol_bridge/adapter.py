@@ -71,6 +71,7 @@ class AdapterConfig:
     hover: HoverConfig
     cross: CrossAxisConfig
     wind: WindConfig
+    velocity_window: float = 0.0
 
     @classmethod
     def from_params(cls, p):
@@ -94,7 +95,8 @@ class AdapterConfig:
             CrossAxisConfig(enabled=p['out_of_plane_hold'], kp=p['out_of_plane_kp'],
                             kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']),
             WindConfig(enabled=p['wind_estimation'], drag=drag, quadratic=p['quadratic_drag'],
-                       drift=p['wind_drift'], tilt_limit=p['wind_tilt_limit'] * p['angle_max']))
+                       drift=p['wind_drift'], tilt_limit=p['wind_tilt_limit'] * p['angle_max']),
+            p['velocity_window'])
 
     def model(self, mapping):
         """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
@@ -127,7 +129,8 @@ class VehicleAdapter:
     def __init__(self, config, no_trainer=False):
         self.config = config
         self.no_trainer = no_trainer
-        self.telemetry = PlaneTelemetry(config.hover_pitch, config.horizontal_drag)
+        self.telemetry = PlaneTelemetry(config.hover_pitch, config.horizontal_drag,
+                                        config.velocity_window)
         self.hover = HoverEstimator(config.hover, config.mapping.hover_throttle)
         self.pitch = PitchAdapter(config.angle)
         self.cross = CrossAxisHold(config.cross)
@@ -142,7 +145,8 @@ class VehicleAdapter:
     def configure(self, config):
         """Take new settings (a parameter change, or the autopilot's values read)."""
         self.config = config
-        self.telemetry.configure(config.hover_pitch, config.horizontal_drag)
+        self.telemetry.configure(config.hover_pitch, config.horizontal_drag,
+                                 config.velocity_window)
         self.hover.config = config.hover
         self.cross.config = config.cross
         self.wind.configure(config.wind)

@@ -165,6 +165,10 @@ WIND_PARAMS = (
               "the body's drag on the square of the air's speed, to show the wind in m/s "
               "(SITL's quad: 0.0336, from its SIM_Frame; 0: linear drag only) [1/m]",
               0.0, 1.0),
+    ParamSpec('velocity_window', 0.0,
+              'the horizontal velocity is the slope of the position over this window, not '
+              "the autopilot's (PX4 SIH's was off by 0.3 m/s, its position's slope over "
+              "0.5 s by 0.07) [s]; 0: the autopilot's", 0.0, 2.0),
     ParamSpec('wind_drift', 2.0,
               'random walk of the estimated force: how fast it follows a gust '
               '[m/s^2/sqrt(s)]', 0.005, 2.0),

@@ -33,9 +33,20 @@ ask for (less ``force``'s, a gust would show it a pitch of -6 degrees for as lon
 the vehicle takes to lean).
 
 Each sample is stamped with the time the autopilot took it (its ``time_boot_ms`` on
-the caller's clock, ``timesync.BootClock``).  Pure: time is an argument.
+the caller's clock, ``timesync.BootClock``).
+
+``velocity_window`` > 0: the horizontal velocity the bridge uses (the wind estimate,
+the out-of-plane hold, the drag compensation, the arrest) is the least-squares slope
+of the autopilot's own position over that many seconds, not the velocity it reports.
+PX4 SITL with SIH (2026-12-18, against SIH's ground truth): LOCAL_POSITION_NED's
+velocity was off by 0.12 m/s rms north and 0.30 m/s east, correlated over 3-5 s,
+while the slope of its position over 0.5 s was within 0.05-0.07 m/s; fed to the
+out-of-plane hold and the wind estimate, that velocity error pushed the vehicle 2 m
+across the plane.  The vertical velocity stays the autopilot's.  Pure: time is an
+argument.
 """
 
+from collections import deque
 import math
 from typing import NamedTuple
 
@@ -100,9 +111,11 @@ def plane_position(north, east, down, yaw0):
 class PlaneTelemetry:
     """The newest ATTITUDE and LOCAL_POSITION_NED, seen in the flight plane."""
 
-    def __init__(self, trim=0.0, horizontal_drag=0.0):
+    def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0):
         self.trim = trim                         #: hover_pitch [rad, MAVLink sign]
         self.horizontal_drag = horizontal_drag   #: [1/s]; 0: no drag compensation
+        self.velocity_window = velocity_window   #: [s]; 0: the autopilot's velocity
+        self._track = deque()                    #: (taken, north, east) for the slope
         self.attitude = None                     #: the last Attitude
         self.position = None                     #: the last Position
         self.yaw0 = None                         #: the heading held since the first enable
@@ -111,9 +124,12 @@ class PlaneTelemetry:
         self.force_seen = (0.0, 0.0)             #: the same as the vehicle follows it
         self.force_seen_rate = (0.0, 0.0)        #: and its rate [m/s^3]
 
-    def configure(self, trim, horizontal_drag):
-        """Take a new trim [rad] and drag [1/s] (calibration or parameter change)."""
+    def configure(self, trim, horizontal_drag, velocity_window=0.0):
+        """Take a new trim [rad], drag [1/s] and velocity window [s] (a parameter change)."""
         self.trim, self.horizontal_drag = trim, horizontal_drag
+        if velocity_window != self.velocity_window:
+            self._track.clear()
+        self.velocity_window = velocity_window
 
     # ---------------------------------------------------------------- input
 
@@ -131,13 +147,41 @@ class PlaneTelemetry:
         values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         if self.attitude is None or not all(map(math.isfinite, values)):
             return None
-        self.position = Position(now, *values)
+        taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+        v_north, v_east = self._horizontal_velocity(taken, msg)
+        self.position = Position(now, msg.x, msg.y, msg.z, v_north, v_east, msg.vz)
         yaw0 = self.heading
         x, z = plane_position(msg.x, msg.y, msg.z, yaw0)
-        vx, vz = plane_position(msg.vx, msg.vy, msg.vz, yaw0)
-        taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+        vx, vz = plane_position(v_north, v_east, msg.vz, yaw0)
         return PoseSample(taken, x, z, self.plane_pitch(), vx, vz,
                           cross_plane(msg.x, msg.y, yaw0))
+
+    def _horizontal_velocity(self, taken, msg):
+        """Return (v_north, v_east): the autopilot's, or its position's slope (module doc)."""
+        window = self.velocity_window
+        if window <= 0.0:
+            return msg.vx, msg.vy
+        track = self._track
+        if track and taken <= track[-1][0]:
+            if taken < track[-1][0] - 1.0:
+                track.clear()            # the clock went back: a reboot
+            else:
+                return self.position.v_north, self.position.v_east
+        track.append((taken, msg.x, msg.y))
+        while track[0][0] < taken - window:
+            track.popleft()
+        n = len(track)
+        if n < 3 or taken - track[0][0] < 0.5 * window:
+            return msg.vx, msg.vy        # too few yet: the autopilot's
+        mean_t = sum(t for t, _, _ in track) / n
+        var = sum((t - mean_t) ** 2 for t, _, _ in track)
+        if var <= 0.0:
+            return msg.vx, msg.vy
+        mean_n = sum(v for _, v, _ in track) / n
+        mean_e = sum(v for _, _, v in track) / n
+        slope_n = sum((t - mean_t) * (v - mean_n) for t, v, _ in track) / var
+        slope_e = sum((t - mean_t) * (v - mean_e) for t, _, v in track) / var
+        return slope_n, slope_e
 
     def hold_heading(self):
         """Fly the plane of the heading the vehicle has now (at enable)."""

@@ -28,10 +28,14 @@
     # 0.9 m in 10 s once PX4 has "detected" the take-off), so the take-off search starts
     # near the hover parameter and rises fast; PX4's velocity is noisier than SITL's
     # (SIH: 0.09 m/s rms vertically), so the hover estimate walks slower
+    # PX4 SIH's EKF2 velocity was off by 0.3 m/s rms (against SIH's ground truth), its
+    # position's slope over 0.5 s by 0.07: the wind estimate and the out-of-plane hold
+    # use that slope (velocity_window)
     hover_search_start: 0.9
     hover_search_rate: 0.05
     hover_drift: 0.01
     wind_drift: 0.5
+    velocity_window: 0.5
 
 # The vehicle simulator as PX4 on SIH's quad (ros2 launch ... backend:=mavlink,
 # python -m pvtol_sim.mavlink_vehicle): PX4's rules from its source (pvtol_sim.px4),

@@ -28,6 +28,7 @@
     hover_search_rate: 0.05
     hover_drift: 0.01
     wind_drift: 0.5
+    velocity_window: 0.5
     throttle_min: 1100
     throttle_max: 1900
     throttle_dead_zone: 30

@@ -292,6 +292,16 @@ def test_manual_control_flies_the_acceptance_with_mpc_thr_hover_wrong(mode, wron
     assert 'Failsafe activated: entering Hold for 5 seconds' not in vehicle.statustexts
 
 
+def test_px4s_velocity_error_pushes_it_across_without_the_velocity_window():
+    # SIH's EKF2 velocity off by 0.25 m/s over 3.5 s (measured): fed to the out-of-plane
+    # hold and the wind estimate it moved the vehicle metres (SITL: 1.5-2.0 m across)
+    figures, rows, bridge, vehicle = fly(sih_calibration(velocity_window=0.0),
+                                         {'autopilot': 'px4'})
+    print('px4 STABILIZED without velocity_window:',
+          {k: round(v, 4) for k, v in figures.items()})
+    assert figures['drift_y'] > 1.0 and figures['step_error'] > 0.2
+
+
 @pytest.mark.parametrize('mapping', ['angle', 'rate'])
 @pytest.mark.parametrize('wrong', [-0.15, 0.15])
 def test_offboard_flies_the_acceptance_with_mpc_thr_hover_wrong(mapping, wrong):

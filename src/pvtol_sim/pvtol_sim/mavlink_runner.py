@@ -95,7 +95,9 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     the setpoints, and the rows' x and z, are relative to where the vehicle stood when
     the bridge armed it (with ``engage``: at connect; PX4's local origin is not its
     take-off point: SIH's z at rest was -0.8 to +0.6 m from boot to boot).  Returns
-    (rows, bridge, vehicle);
+    (rows, bridge, vehicle); the rows' x and y are the position the vehicle reports
+    (the simulator's truth plus its estimator's slow error, as SITL's figures are PX4's
+    estimate);
     vehicle is None with ``url``.  Raises HandshakeError if the vehicle never locks,
     sends its parameters and telemetry, arms or accepts the enable, or if the bridge
     stops driving during the flight.
@@ -171,9 +173,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 flight.enable(now)
                 m = bridge.mapping
             sent = bridge.tick(now)
-            if vehicle is not None:
+            if vehicle is not None:     # x and y as the autopilot reports them, as on SITL
                 x, vx, z, vz, pitch, rate = vehicle.plant.ros_state()
-                y = vehicle.cross_state()[0]
+                ex, ey = vehicle.estimate_error()
+                x, y = x + ex, vehicle.cross_state()[0] + ey
             else:
                 pose, imu, p = flight.pose, flight.imu, bridge.position
                 x, z, pitch, vx, vz = pose.x, pose.z, pose.pitch, pose.vx, pose.vz

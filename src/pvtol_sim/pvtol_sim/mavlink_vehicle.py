@@ -215,7 +215,13 @@ VEHICLE_PARAMS = (
     ParamSpec('velocity_noise_tc', 10.0, "correlation time of the velocity noise: SITL's EKF "
               'velocity is smooth, 0.00016 m/s from one 40 Hz sample to the next for 0.0024 m/s '
               'std (0: white) [s]', 0.0, 600.0),
+    ParamSpec('horizontal_velocity_noise', 0.0024, 'the same std along and across the plane '
+              "(PX4 SIH's EKF: 0.12-0.33 m/s, its vertical 0.09) [m/s]", 0.0, 1.0),
     ParamSpec('position_noise', 0.002, 'std of the telemetry position noise [m]', 0.0, 1.0),
+    ParamSpec('horizontal_position_error', 0.0, 'std of a slow error of the horizontal '
+              "position, an estimator's wander (PX4 SIH's EKF against its ground truth: "
+              '0.08-0.22 m, correlated over 3-5 s) [m]', 0.0, 5.0),
+    ParamSpec('position_error_tc', 4.0, 'correlation time of that error [s]', 0.1, 600.0),
     ParamSpec('attitude_noise', 0.0005, 'std of the telemetry attitude noise [rad]', 0.0, 0.1),
     ParamSpec('yaw', 0.0, 'heading of the flight plane (NED yaw) [rad]', -math.pi, math.pi),
     ParamSpec('guid_options', 0, 'GUID_OPTIONS: bit 3 (8) reads the thrust of '
@@ -272,7 +278,10 @@ class VehicleConfig:
     cross_gust: float = _DEFAULT['cross_gust']
     velocity_noise: float = _DEFAULT['velocity_noise']
     velocity_noise_tc: float = _DEFAULT['velocity_noise_tc']
+    horizontal_velocity_noise: float = _DEFAULT['horizontal_velocity_noise']
     position_noise: float = _DEFAULT['position_noise']
+    horizontal_position_error: float = _DEFAULT['horizontal_position_error']
+    position_error_tc: float = _DEFAULT['position_error_tc']
     attitude_noise: float = _DEFAULT['attitude_noise']
     yaw: float = _DEFAULT['yaw']
     land_speed: float = _DEFAULT['land_speed']
@@ -301,6 +310,8 @@ class Vehicle:
         self.param_requests = 0
         self._velocity_noise_at = None
         self._vnoise = [0.0, 0.0, 0.0]
+        self._position_error_at = None
+        self._perror = [0.0, 0.0]
         self._intervals = {}         #: message name -> interval [s]
         self._last_sent = {}
         self._physics_time = now
@@ -493,15 +504,35 @@ class Vehicle:
     def _velocity_noise(self, now):
         """Return the telemetry velocity noise (x, y, z) now: ``velocity_noise`` correlated."""
         cfg = self.config
+        stds = (cfg.horizontal_velocity_noise, cfg.horizontal_velocity_noise,
+                cfg.velocity_noise)
         tc, last = cfg.velocity_noise_tc, self._velocity_noise_at
         self._velocity_noise_at = now
         if tc <= 0.0 or last is None:
-            self._vnoise = [self._noise(cfg.velocity_noise) for _ in range(3)]
+            self._vnoise = [self._noise(std) for std in stds]
             return self._vnoise
         decay = math.exp(-max(now - last, 0.0) / tc)
-        step = cfg.velocity_noise * math.sqrt(1.0 - decay * decay)
-        self._vnoise = [n * decay + self._noise(step) for n in self._vnoise]
+        grow = math.sqrt(1.0 - decay * decay)
+        self._vnoise = [n * decay + self._noise(std * grow) for n, std in zip(self._vnoise, stds)]
         return self._vnoise
+
+    def estimate_error(self):
+        """Return the slow error (along, across) [m] of the position it reports now."""
+        return tuple(self._perror)
+
+    def _position_error(self, now):
+        """Return the slow horizontal position error (x, y) now (``horizontal_position_error``)."""
+        cfg = self.config
+        last, self._position_error_at = self._position_error_at, now
+        if cfg.horizontal_position_error <= 0.0:
+            return 0.0, 0.0
+        if last is None:
+            self._perror = [self._noise(cfg.horizontal_position_error) for _ in range(2)]
+        else:
+            decay = math.exp(-max(now - last, 0.0) / cfg.position_error_tc)
+            step = cfg.horizontal_position_error * math.sqrt(1.0 - decay * decay)
+            self._perror = [e * decay + self._noise(step) for e in self._perror]
+        return tuple(self._perror)
 
     def _send_due(self, now):
         cfg = self.config
@@ -545,7 +576,8 @@ class Vehicle:
         if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
             pn = cfg.position_noise
-            x, yc, z = x + self._noise(pn), yc + self._noise(pn), z + self._noise(pn)
+            ex, ey = self._position_error(now)
+            x, yc, z = x + ex + self._noise(pn), yc + ey + self._noise(pn), z + self._noise(pn)
             nx, ny, nz = self._velocity_noise(now)
             vx, vyc, vz = vx + nx, vyc + ny, vz + nz
             self.link.send(mavlink.MAVLink_local_position_ned_message(

@@ -111,15 +111,23 @@ TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 #: quad): 1 kg on four 5 N rotors (hover thrust 1.0 * 9.808 / 20 = 0.490), a linear drag
 #: SIH_KDV 1.0 N/(m/s) on the velocity in the world frame (``generate_force_and_torques``),
 #: not on the air through the rotors; no creep off the ground (the ground cancels a net
-#: downward force: ``equations_of_motion``).  Measured on SIH (2026-12-18): see
-#: ``airframe.Airframe``'s SIH numbers.
+#: downward force: ``equations_of_motion``).  Measured on SIH (2026-12-18): the hover
+#: attitude (pitch -1.5, roll 0.3 degrees), and PX4's EKF2 against SIH's ground truth
+#: (HIL_STATE_QUATERNION) in four 95 s flights: LOCAL_POSITION_NED's horizontal velocity
+#: off by 0.12-0.33 m/s rms (correlated over 3-5 s), its horizontal position by
+#: 0.08-0.22 m (3-5 s), the vertical velocity by 0.09 m/s (correlated over 1.3 s: the
+#: noise's one correlation time here is the horizontal's).  The position's error is not
+#: modelled here (``horizontal_position_error`` 0): as an independent random walk of
+#: 0.15 m it made the simulated flights drift 2.6 m where the SITL flights drifted 0.8,
+#: so it would test a harsher estimator than PX4's, not PX4's.
 SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'drag': 1.0, 'vertical_drag': 1.0, 'quadratic_drag': 0.0,
                 'drag_through_rotors': False, 'ground_zone': 0.0,
                 'ahrs_pitch_bias_deg': -1.5, 'ahrs_roll_bias_deg': 0.3,
-                'velocity_noise': 0.09, 'velocity_noise_tc': 1.3,
-                'position_noise': 0.005, 'attitude_noise': 0.0005,
-                'cross_disturbance': 0.0, 'cross_gust': 0.0}
+                'velocity_noise': 0.09, 'horizontal_velocity_noise': 0.25,
+                'velocity_noise_tc': 3.5, 'position_noise': 0.005,
+                'horizontal_position_error': 0.0, 'position_error_tc': 4.0,
+                'attitude_noise': 0.0005, 'cross_disturbance': 0.0, 'cross_gust': 0.0}
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,99 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+SIH's ground truth beside PX4's estimate (run by test_px4_sitl.py inside the namespace).
+
+    python3 px4_truth.py OUT.jsonl SECONDS
+
+listens on PX4's second link (UDP 14540), asks it for HIL_STATE_QUATERNION (SIH's ground
+truth: PX4 streams it from the ``*_groundtruth`` topics) and LOCAL_POSITION_NED (EKF2's
+estimate) at 50 Hz, and writes each as a line: ``["T", t, north, east, up, v_north,
+v_east]`` (metres from the first truth sample) or ``["E", t, north, east, up, v_north,
+v_east]`` (PX4's local frame), t [s] on this script's clock.  ``truth_figures``
+compares the two.
+"""
+
+import json
+import math
+import statistics
+import sys
+import time
+
+from pvtol_bridge.link import MavlinkLink
+
+EARTH = 6371000.0
+
+
+def record(out_path, seconds):
+    link = MavlinkLink('udpin:127.0.0.1:14540', 250, 192)
+    start, asked, origin = time.monotonic(), -math.inf, None
+    with open(out_path, 'w') as out:
+        while time.monotonic() - start < seconds:
+            now = time.monotonic()
+            if now - asked > 2.0:
+                asked = now
+                mav = link.mav
+                link.send(mav.heartbeat_encode(6, 8, 0, 0, 0))
+                for message in (115, 32):
+                    link.send(mav.command_long_encode(1, 1, 511, 0, message, 20000,
+                                                      0, 0, 0, 0, 0))
+            link.wait(0.05)
+            for msg, _ in link.receive():
+                t = round(time.monotonic() - start, 3)
+                kind = msg.get_type()
+                if kind == 'HIL_STATE_QUATERNION':
+                    if origin is None:
+                        origin = (msg.lat, msg.lon, msg.alt)
+                    lat0 = math.radians(origin[0] * 1e-7)
+                    north = math.radians((msg.lat - origin[0]) * 1e-7) * EARTH
+                    east = math.radians((msg.lon - origin[1]) * 1e-7) * EARTH * math.cos(lat0)
+                    row = ['T', t, north, east, (msg.alt - origin[2]) / 1000.0,
+                           msg.vx / 100.0, msg.vy / 100.0]
+                elif kind == 'LOCAL_POSITION_NED':
+                    row = ['E', t, msg.x, msg.y, -msg.z, msg.vx, msg.vy]
+                else:
+                    continue
+                out.write(json.dumps(row) + '\n')
+    link.close()
+
+
+def truth_figures(path, start, end):
+    """
+    Return the truth's drift and the estimate's errors between ``start`` and ``end`` [s].
+
+    ``truth_drift``: the largest horizontal distance of the true position from where it
+    was at ``start``; ``position_error``, ``velocity_error``: rms over both horizontal
+    axes of estimate - truth (the position's mean offset at ``start`` removed).
+    """
+    rows = [json.loads(line) for line in open(path)]
+    truth = [r for r in rows if r[0] == 'T' and start <= r[1] <= end]
+    estimate = [r for r in rows if r[0] == 'E' and start <= r[1] <= end]
+    if len(truth) < 10 or len(estimate) < 10:
+        return {}
+    pairs, j = [], 0
+    for r in truth:
+        while j + 1 < len(estimate) and estimate[j + 1][1] <= r[1]:
+            j += 1
+        pairs.append((r, estimate[j]))
+    t0, e0 = pairs[0]
+    pos = [(e[i] - e0[i]) - (r[i] - t0[i]) for r, e in pairs for i in (2, 3)]
+    vel = [e[i] - r[i] for r, e in pairs for i in (5, 6)]
+    return {'truth_drift': max(math.hypot(r[2] - t0[2], r[3] - t0[3]) for r in truth),
+            'position_error': math.sqrt(statistics.fmean(v * v for v in pos)),
+            'velocity_error': math.sqrt(statistics.fmean(v * v for v in vel))}
+
+
+if __name__ == '__main__':
+    record(sys.argv[1], float(sys.argv[2]))

@@ -1,0 +1,203 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""
+The bridge against real PX4 firmware: PX4 SITL with its SIH simulator, flown as docs/px4.md says.
+
+Skipped, saying why, unless ``PVTOL_PX4_SITL`` names a built ``px4_sitl_default``
+directory (its ``bin/px4`` and ``etc``; ../shared/rigs/build_px4.sh builds PX4 main of
+2026-03-02 beside the repository).  PX4 starts with the parameters its SITL start-up
+leaves (a fresh working directory per flight), on SIH's quad (``sihsim_quadx``).
+
+PX4 binds its MAVLink ports on every interface, so each flight runs in a private network
+namespace (``unshare -n``, then ``ip link set lo up``), PX4 and the flight inside it.  One
+PX4 at a time (its lock and socket are /tmp/px4_lock-0, /tmp/px4-sock-0).  Each flight
+is the one of docs/px4.md:
+
+    python -m pvtol_sim --backend mavlink --mavlink-url udpin:127.0.0.1:14550 --arm \\
+        --mavlink-params mavlink_px4_sih.yaml --flight-mode MODE --from-rest \\
+        --setpoint 0 1.5 --setpoint-step 65 1 1.5 --duration 95
+
+(OFFBOARD: the same file with ``command_interface: attitude_target``), and its figures
+are printed beside the acceptance bounds of issue 17 and asserted, in PX4's estimate
+(LOCAL_POSITION_NED, as the bridge sees it); SIH's ground truth beside it
+(``px4_truth.py``, PX4's second link) is printed: how far the vehicle really went, and
+how far PX4's estimate was off.
+The failsafes (``px4_sitl_flight.py``): commands stopped, PX4 in AUTO.LAND within 0.5 s
+and landed; the pilot's POSCTL from PX4's second link, the bridge stopped at once and
+never asking for a mode.  About 2 minutes a flight.
+"""
+
+import csv
+import importlib.util
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+from pvtol_control.nodes.configfiles import find_config
+from pvtol_sim.figures import BOUNDS, failures, flight_figures
+import pytest
+
+BUILD = os.environ.get('PVTOL_PX4_SITL', '')
+HERE = Path(__file__).resolve().parent
+
+
+def _sibling(name):
+    """Import a module beside this file (the tests run with --import-mode=importlib)."""
+    spec = importlib.util.spec_from_file_location(f'pvtol_test_{name}', HERE / f'{name}.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_truth = _sibling('px4_truth')
+
+
+def _skip_reason():
+    if not BUILD:
+        return ('PVTOL_PX4_SITL is not set: point it at a built px4_sitl_default directory '
+                '(in a PX4-Autopilot clone, make px4_sitl builds build/px4_sitl_default; '
+                'see docs/px4.md)')
+    if not os.access(Path(BUILD) / 'bin' / 'px4', os.X_OK) or not (Path(BUILD) / 'etc').is_dir():
+        return f'PVTOL_PX4_SITL={BUILD} has no executable bin/px4 and etc/'
+    if shutil.which('unshare') is None or shutil.which('ip') is None:
+        return 'unshare and ip (util-linux, iproute2) are needed for a private namespace'
+    probe = subprocess.run(['unshare', '-n', 'true'], capture_output=True)
+    if probe.returncode != 0:
+        return ('cannot make a private network namespace here (unshare -n: '
+                f'{probe.stderr.decode().strip() or probe.returncode}); PX4 binds every '
+                'interface, so it is not started outside one')
+    return ''
+
+
+pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 'ok'),
+              pytest.mark.timeout(480)]
+
+STEP = (65.0, 1.0, 1.5)
+
+
+def _quote(arg):
+    return "'" + arg.replace("'", "'\\''") + "'"
+
+
+def _beside_px4(command, folder, timeout=420):
+    """Run ``command`` in a private network namespace with PX4 SIH started beside it."""
+    build = str(Path(BUILD).resolve())
+    script = ('ip link set lo up && cd "$1" && mkdir -p px4w && '
+              f'{{ PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim {_quote(build)}/bin/px4 -d '
+              f'-w "$1/px4w" {_quote(build)}/etc > px4.log 2>&1 & px4=$!; }} && sleep 4 && '
+              f'{" ".join(_quote(a) for a in command)}; status=$?; '
+              'kill "$px4" 2>/dev/null; wait "$px4"; exit $status')
+    done = subprocess.run(['unshare', '-n', 'sh', '-c', script, 'sh', str(folder)],
+                          capture_output=True, text=True, timeout=timeout)
+    log = (Path(folder) / 'px4.log').read_text(errors='replace') \
+        if (Path(folder) / 'px4.log').exists() else ''
+    return done, log
+
+
+def _params(tmp_path, **changes):
+    import yaml
+    with open(find_config('mavlink_px4_sih.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    for key, section in doc.items():
+        if key.endswith('pvtol_bridge'):
+            section['ros__parameters'].update(changes)
+    path = tmp_path / 'bridge.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _fly(name, tmp_path, mode='stabilize', **changes):
+    out = tmp_path / f'{name}.csv'
+    runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
+              '--mavlink-url', 'udpin:127.0.0.1:14550', '--arm',
+              '--mavlink-params', str(_params(tmp_path, **changes)), '--flight-mode', mode,
+              '--from-rest', '--setpoint', '0', '1.5',
+              '--setpoint-step', *(str(v) for v in STEP), '--duration', '95',
+              '--csv', str(out), '--no-plot']
+    truth = tmp_path / f'{name}.truth.jsonl'
+    recorder = [sys.executable, str(HERE / 'px4_truth.py'), str(truth), '125']
+    both = ['sh', '-c', f'{" ".join(map(_quote, recorder))} & '
+            f'{" ".join(map(_quote, runner))}; status=$?; wait; exit $status']
+    done, log = _beside_px4(both, tmp_path)
+    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], log[-2000:])
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    with open(out, newline='') as stream:
+        reader = csv.DictReader(stream)
+        rows = {n: [] for n in reader.fieldnames}
+        for row in reader:
+            for n, value in row.items():
+                rows[n].append(float(value))
+    return summary, rows, log, truth
+
+
+def _report(title, figures):
+    print(f'PX4 SIH, {title}:')
+    for name, value in figures.items():
+        bound = BOUNDS.get(name)
+        print(f'  {name:16s} {value:9.4f}' + (f'  (issue 17: {bound:g})' if bound else ''))
+
+
+FLIGHTS = {'stabilized': ('stabilize', {}), 'acro': ('acro', {}),
+           'offboard_quaternion': ('stabilize', {'command_interface': 'attitude_target',
+                                                 'pitch_mapping': 'angle'}),
+           'offboard_rates': ('stabilize', {'command_interface': 'attitude_target',
+                                            'pitch_mapping': 'rate'})}
+
+
+@pytest.mark.parametrize('name', list(FLIGHTS))
+def test_px4_sitl_flight_figures(name, tmp_path):
+    mode, changes = FLIGHTS[name]
+    summary, rows, log, truth = _fly(name, tmp_path, mode, **changes)
+    figures = flight_figures(rows, (0.0, 1.5), (STEP,))
+    assert summary['flight'] == pytest.approx(figures, nan_ok=True)
+    _report(name, figures)
+    # SIH's truth, about 20-65 s of the flight (its clock starts with the handshake)
+    print('  SIH truth:', {k: round(v, 3) for k, v in _truth.truth_figures(
+        truth, 25.0, 70.0).items()})
+    print('  issue 17 bounds missed:', failures(figures) or 'none')
+    assert 'Failsafe activated' not in log                # no PX4 failsafe in the flight
+    assert not failures(figures), failures(figures)
+
+
+def _failsafe(what, tmp_path):
+    out = tmp_path / f'{what}.json'
+    script = [sys.executable, str(HERE / 'px4_sitl_flight.py'),
+              what, str(_params(tmp_path)), str(out)]
+    done, log = _beside_px4(script, tmp_path)
+    assert done.returncode == 0, (done.stderr[-3000:], log[-2000:])
+    return json.loads(out.read_text()), log
+
+
+def test_px4_sitl_commands_stopped_auto_land_within_half_a_second(tmp_path):
+    result, log = _failsafe('land', tmp_path)
+    shown = ('failsafe', 'land_after', 'disarmed', 'z_before', 'z_end')
+    print('PX4 SIH, commands stopped:', {k: result[k] for k in shown})
+    assert 'stale' in result['failsafe']
+    assert result['land_after'] is not None and result['land_after'] <= 0.5
+    assert result['disarmed'] and abs(result['z_end']) < 0.3      # landed where it took off
+    assert 'Failsafe activated' not in log
+
+
+def test_px4_sitl_pilots_posctl_ends_the_bridges_control(tmp_path):
+    result, log = _failsafe('pilot', tmp_path)
+    print('PX4 SIH, the pilot asks POSCTL:', {k: result[k] for k in (
+        'failsafe', 'posctl_after', 'seen_after', 'stopped_after', 'modes_asked_after')})
+    assert result['posctl_after'] is not None and 'POSCTL' in result['failsafe']
+    # the bridge sees it in its own 1 Hz heartbeat, and stops within one period (50 ms)
+    assert result['stopped_after'] - result['seen_after'] <= 0.06
+    assert result['modes_asked_after'] == []

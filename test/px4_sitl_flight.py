@@ -25,8 +25,10 @@ ground to 1.5 m above it in STABILIZED, hovers 15 s, then
 - ``pilot``: a second MAVLink link (PX4's other port, 14540: the pilot's ground
   station) asks for POSCTL, and the bridge is watched for what it sends after.
 
-A monitor on that second link asks PX4 for its HEARTBEAT at 20 Hz, so the moment PX4
-shows AUTO.LAND (or POSCTL) is known to 50 ms (the bridge's own link has it at 1 Hz).
+A monitor on that second link follows PX4's HEARTBEAT (1 Hz: PX4 did not take the
+20 Hz asked for) and its texts: PX4 says "Landing at current position" as its commander
+switches to AUTO.LAND, so that text's arrival is the moment of the switch (to a few
+milliseconds on one machine), the heartbeat's confirming it within a second.
 It writes what it measured as JSON and says on stderr what it waits for.
 """
 
@@ -135,7 +137,10 @@ def main(what, params, out_path):
             while clock.now() < end and monitor.armed is not False:
                 fly(clock.now() + 0.5, command=False)
             land = monitor.first(modes.PX4_LAND, last)
-            result.update(failsafe=bridge.failsafe, land_after=None if land is None
+            said = next((t for t, text in monitor.texts
+                         if t >= last and text.startswith('Landing at current position')), None)
+            result.update(failsafe=bridge.failsafe, land_after=None if said is None
+                          else said - last, land_heartbeat_after=None if land is None
                           else land - last, disarmed=monitor.armed is False,
                           z_end=flight.pose.z - rest[1])
         else:

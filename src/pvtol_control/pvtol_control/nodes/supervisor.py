@@ -35,6 +35,7 @@ from pvtol_control.core.controller import Controller, ControllerConfig
 from pvtol_control.core.gains import check_gains
 from pvtol_control.nodes.params import CONTROLLER_PARAMS
 from pvtol_control.nodes.paramspec import check_value, ParamError, validate
+from pvtol_control.nodes.tickinputs import in_stamp_order, POSE
 
 SATURATION_NAMES = ('sigma_a', 'sigma_b', 'sigma_c', 'sigma_d')
 _SETPOINT_SPECS = {s.name: s for s in CONTROLLER_PARAMS if s.name.startswith('setpoint_')}
@@ -137,6 +138,32 @@ class ControllerSupervisor:
         stamp = self._checked('imu pitch rate', now, stamp, (pitch_rate,), repr(pitch_rate))
         self.imu = None if stamp is None else (stamp, pitch_rate)
         return stamp is not None
+
+    def take(self, now, samples):
+        """
+        Apply the pose and imu samples queued since the last tick; return the refusals.
+
+        The node calls it at its tick, before ``tick(now)``, with everything its queues
+        held (``tickinputs.Sample``).  They are applied in stamp order (each input in
+        the order it came, ``tickinputs.in_stamp_order``), each as ``on_pose`` /
+        ``on_imu`` would have at its arrival: judged at the time it was ``received``
+        where the node knows it (a callback's), else at ``now``, when it is taken.
+        Then its age, and how far its stamp is in the future, are seen later than at
+        its arrival, by at most one of its input's sample periods for the newest of
+        each input, whose verdict is the one that counts.  The observer is then stepped
+        by ``tick`` at the newest pose, as it is when callbacks feed the samples one
+        by one.  Returns the reason of each refusal, in order.
+        """
+        refusals = []
+        for sample in in_stamp_order(samples):
+            at = now if sample.received is None else sample.received
+            if sample.kind == POSE:
+                ok = self.on_pose(at, *sample.values, sample.stamp)
+            else:
+                ok = self.on_imu(at, *sample.values, sample.stamp)
+            if not ok:
+                refusals.append(self.reason)
+        return refusals
 
     def _checked(self, name, now, stamp, values, shown):
         """Return the sample's stamp (``now`` if none), or None: refused and said why."""

@@ -23,6 +23,7 @@ d 0.03, T = 1/20 s, k11 4, k12 2, k21 4, k22 2, and its scenario's hover target
 import math
 
 from pvtol_control.nodes.paramspec import ParamSpec
+from pvtol_control.nodes.tickinputs import INPUT_PATHS
 
 NODE_NAME = 'pvtol_controller'
 
@@ -60,6 +61,10 @@ CONTROLLER_PARAMS = (
               1e-9, 1.0),
     ParamSpec('gain_check_epsilon', 0.0,
               'the |epsilon| the gain checker assumes for M of (43) and (64)', 0.0, 10.0),
+    ParamSpec('input_path', 'take',
+              'how pose, imu and setpoint reach the tick: take (queued, taken at the tick: '
+              'one wake-up per period) or callbacks (one wake-up per message; the fallback '
+              'where rclpy cannot take)', read_only=True, choices=INPUT_PATHS),
 )
 
 #: The simulator's node name and parameters.  They live here, beside the controller's,
@@ -103,4 +108,8 @@ SIM_PARAMS = (
     ParamSpec('publish_clock', False, 'publish /clock (sim time) at the physics rate'),
     ParamSpec('realtime_factor', 1.0, 'simulated seconds per wall second', 0.01, 100.0,
               read_only=True),
+    ParamSpec('input_path', 'take',
+              'how cmd_accel reaches the physics tick: take (queued, taken at the tick) or '
+              'callbacks (one wake-up per message; the fallback where rclpy cannot take)',
+              read_only=True, choices=INPUT_PATHS),
 )

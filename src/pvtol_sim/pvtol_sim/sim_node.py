@@ -25,6 +25,13 @@ falls (onto the ground when ``ground_contact`` is on), as a vehicle whose autopi
 loses its input would; /diagnostics says so on the tick the motors stop (and again when
 they start), besides its 1 Hz report.  ground_truth goes out at the pose rate, the rviz marker with
 every fifth of them.
+
+One wake-up per physics tick: one steady timer steps the plant and publishes pose, imu,
+ground truth, the marker and the 1 Hz /diagnostics on their own divisions of it.
+cmd_accel waits in its subscription's queue (``rosnode.TickInput``, deep enough for
+``command_timeout``) and each tick takes it before it steps, so a command takes effect
+at the sim time a callback between the two ticks would have given it.  ``input_path:
+callbacks`` (or an rclpy that cannot take) queues it from a callback instead.
 """
 
 import sys
@@ -34,7 +41,9 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from pvtol_control.core import frames
 from pvtol_control.nodes.paramspec import ParamError
-from pvtol_control.nodes.rosnode import changes, declare, publisher, result, spin
+from pvtol_control.nodes.rosnode import changes, declare, header_stamp, publisher, result
+from pvtol_control.nodes.rosnode import spin, TickInput
+from pvtol_control.nodes.tickinputs import queue_depth
 from pvtol_sim.params import NODE_NAME, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
@@ -67,7 +76,9 @@ class SimNode(Node):
         if self.publish_clock and self.get_parameter('use_sim_time').value:
             raise ParamError('a node that publishes /clock must not use sim time itself')
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, SENSOR_QOS)
+        self.cmd_in = TickInput(self, AccelStamped, 'cmd_accel', SENSOR_QOS,
+                                queue_depth(self.values['command_timeout']), header_stamp,
+                                lambda: self.sim.t, self.values['input_path'])
         self.pose_pub = publisher(self, PoseStamped, 'pose', 10)
         self.imu_pub = publisher(self, Imu, 'imu', 10)
         self.truth_pub = publisher(self, Odometry, 'ground_truth', 10)
@@ -78,7 +89,8 @@ class SimNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.sim.tick_period, self._tick, clock=steady)
         self._motors_reported = None
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self._ticks_per_diagnostics = max(1, round(1.0 / self.sim.tick_period))
+        self._ticks = 0
         self.refused_commands = 0
         self._truths = 0
         # One message of each streamed kind, filled and published by _tick (publish copies
@@ -90,7 +102,8 @@ class SimNode(Node):
         self.get_logger().info(
             f'physics {config.physics_rate_hz:g} Hz, {self.sim.steps_per_tick} step(s) per '
             f'{self.sim.tick_period * 1e3:.1f} ms tick, eps = {config.epsilon:g}, '
-            f'clock: {"sim time on /clock" if self.publish_clock else "wall"}')
+            f'clock: {"sim time on /clock" if self.publish_clock else "wall"}; cmd_accel: '
+            f'{self.cmd_in.path} (a queue of {self.cmd_in.depth})')
 
     def _on_set_parameters(self, params):
         ok, reason = self.sim.reconfigure(changes(params))
@@ -112,10 +125,13 @@ class SimNode(Node):
             self.get_logger().warning(str(error), throttle_duration_sec=2.0)
 
     def _tick(self):
+        for msg, _ in self.cmd_in.take():
+            self._on_command(msg)
         out = self.sim.tick()
+        self._ticks += 1
         motors = self.sim.motors_on()
-        if motors != self._motors_reported:       # say so at once, not at the next second
-            self._publish_diagnostics()
+        if motors != self._motors_reported or self._ticks % self._ticks_per_diagnostics == 0:
+            self._publish_diagnostics()           # a change at once, not at the next second
         if self.clock_pub is not None:
             self.clock_pub.publish(ClockMsg(clock=self._stamp(out.t)))
         pose, imu = self._pose_msg, self._imu_msg
@@ -169,7 +185,8 @@ class SimNode(Node):
         status.values = [KeyValue(key=k, value=v) for k, v in (
             ('sim_time_s', f'{self.sim.t:.3f}'), ('x', f'{x:.4f}'), ('z', f'{z:.4f}'),
             ('pitch', f'{pitch:.4f}'), ('motors_on', str(motors)),
-            ('refused_commands', str(self.refused_commands)))]
+            ('refused_commands', str(self.refused_commands)),
+            ('cmd_accel_path', self.cmd_in.path), ('cmd_accel_lost', str(self.cmd_in.lost)))]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._stamp(self.sim.t)
         self.diag_pub.publish(msg)

@@ -26,6 +26,14 @@ core's ``BootClock``); one steady-clock timer at ``rate_hz`` ticks the core (the
 override stream) with ``time.monotonic()``.  A lock keeps the two from the core at
 once; every decision is the core's.  On shutdown the reader stops and the core's
 failsafe runs before the link closes.
+
+cmd_accel wakes nobody: it waits in its subscription's queue (``rosnode.TickInput``,
+deep enough for ``command_timeout``) and the tick takes it just before it ticks the
+core, which sends it.  Each taken command is given to the core with the time it most
+likely arrived (``tickinputs.arrival_estimate``: its stamp's age where the clocks
+agree, never before the previous tick nor after this one), so its freshness is judged
+as a callback at its arrival would have judged it.  Where rclpy cannot take, a
+callback queues it with its arrival time instead.
 """
 
 import threading
@@ -39,7 +47,9 @@ from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
 from pvtol_bridge.telemetry import PoseSample
 from pvtol_control.core import frames
 from pvtol_control.nodes.paramspec import ParamError
-from pvtol_control.nodes.rosnode import changes, declare, publisher, result, spin
+from pvtol_control.nodes.rosnode import changes, declare, header_stamp, publisher, result
+from pvtol_control.nodes.rosnode import spin, TickInput
+from pvtol_control.nodes.tickinputs import arrival_estimate, queue_depth
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -69,8 +79,11 @@ class BridgeNode(Node):
         self.out_pub = publisher(self, Int32MultiArray, '~/mavlink_out', 10)
         self.target_pub = publisher(self, Float64MultiArray, '~/attitude_target_out', 10)
         self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(AccelStamped, 'cmd_accel', self._on_cmd,
-                                 qos_profile_sensor_data)
+        self.cmd_in = TickInput(self, AccelStamped, 'cmd_accel', qos_profile_sensor_data,
+                                queue_depth(config.command_timeout), header_stamp,
+                                time.monotonic)
+        self._period = 1.0 / config.rate_hz
+        self._last_take = None
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(SetBool, '~/arm', self._on_arm)
         self.timer = self.create_timer(1.0 / config.rate_hz, self._on_tick,
@@ -86,7 +99,9 @@ class BridgeNode(Node):
         self._reader = threading.Thread(target=self._read, name='mavlink_reader', daemon=True)
         self._reader.start()
         self.get_logger().info(f'MAVLink on {merged["url"]} as system '
-                               f'{config.source_system}; failsafe {config.failsafe_action}')
+                               f'{config.source_system}; failsafe {config.failsafe_action}; '
+                               f'cmd_accel: {self.cmd_in.path} (a queue of '
+                               f'{self.cmd_in.depth})')
 
     def _on_set_parameters(self, params):
         proposed = dict(self.values, **changes(params))
@@ -98,9 +113,17 @@ class BridgeNode(Node):
         self.values = proposed
         return result(True)
 
-    def _on_cmd(self, msg):
-        with self._lock:
-            self.core.set_command(time.monotonic(), msg.accel.linear.z, msg.accel.angular.y)
+    def _take_commands(self, now):
+        """Return [(arrival, msg)] of the cmd_accel queued since the previous tick."""
+        taken = self.cmd_in.take()
+        earliest = now - self._period if self._last_take is None else self._last_take
+        self._last_take = now
+        if not taken:
+            return []
+        ros_now = self.get_clock().now().nanoseconds * 1e-9
+        return [(arrival if arrival is not None else
+                 arrival_estimate(now, earliest, ros_now - header_stamp(msg)), msg)
+                for msg, arrival in taken]
 
     def _on_enable(self, request, response):
         with self._lock:
@@ -138,7 +161,10 @@ class BridgeNode(Node):
 
     def _on_tick(self):
         now = time.monotonic()
+        commands = self._take_commands(now)
         with self._lock:
+            for arrival, msg in commands:
+                self.core.set_command(arrival, msg.accel.linear.z, msg.accel.angular.y)
             sent = self.core.tick(now)
             failsafe = self.core.failsafe
             status = None
@@ -187,6 +213,8 @@ class BridgeNode(Node):
         diag = DiagnosticStatus(level=level, name=f'{self.get_name()}: MAVLink',
                                 message=message, hardware_id=self.values['url'])
         diag.values = [KeyValue(key=k, value=str(v)) for k, v in status.items()]
+        diag.values += [KeyValue(key='cmd_accel_path', value=self.cmd_in.path),
+                        KeyValue(key='cmd_accel_lost', value=str(self.cmd_in.lost))]
         return DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()),
                                status=[diag])
 

@@ -24,10 +24,15 @@ measures, over ``--seconds`` (60):
 - each node's CPU, in % of one core, from /proc (utime + stime);
 - the cmd_accel period: the deviation of successive tick stamps from 1/rate_hz, p50, p99
   and max, for the controller and for the bare node;
-- tick to receipt: from a command's stamp (its tick) to its arrival at this probe.
+- tick to receipt: from a command's stamp (its tick) to its arrival at this probe;
+- with the mavlink backend, the bridge's telemetry at this probe (a plain rclpy
+  subscriber): each pose and imu sample's age when it arrives (arrival less its header
+  stamp) p50 and p99, and the spread (std) of their inter-arrival times.
 
-Prints a line per figure with the baseline and their ratio, then one JSON line.  Needs
-ROS 2 sourced and the workspace built; otherwise it says why and exits 0.
+``--backend both`` (the default, ``make bench-ros``) measures the sim backend, then the
+mavlink one, each with a bare node of its own run.  Prints a line per figure with the
+baseline, their ratio and issue 19's bound, then one JSON line.  Needs ROS 2 sourced and
+the workspace built; otherwise it says why and exits 0.
 """
 
 import argparse
@@ -100,6 +105,24 @@ def period_deviation(stamps, period):
             max(deviations) if deviations else float('nan'))
 
 
+def telemetry_figures(samples):
+    """
+    Return rate [Hz], age p50 and p99 [s] and inter-arrival std [s] of telemetry.
+
+    ``samples`` are (arrival, stamp) pairs in arrival order, both on the wall clock.
+    """
+    if len(samples) < 2:
+        nan = float('nan')
+        return nan, nan, nan, nan
+    arrivals = [a for a, _ in samples]
+    ages = [a - s for a, s in samples]
+    gaps = [b - a for a, b in zip(arrivals, arrivals[1:])]
+    mean = sum(gaps) / len(gaps)
+    std = math.sqrt(sum((g - mean) ** 2 for g in gaps) / len(gaps))
+    rate = len(gaps) / (arrivals[-1] - arrivals[0]) if arrivals[-1] > arrivals[0] else 0.0
+    return rate, percentile(ages, 50), percentile(ages, 99), std
+
+
 def ratio(value, baseline):
     """Return value / baseline, or inf when the baseline is zero."""
     return value / baseline if baseline else float('inf')
@@ -155,8 +178,9 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
     import tempfile
 
     import rclpy
-    from geometry_msgs.msg import AccelStamped
+    from geometry_msgs.msg import AccelStamped, PoseStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(100, 200)))
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
@@ -172,6 +196,7 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
     rclpy.init()
     node = rclpy.create_node('pvtol_bench_probe')
     received = {'cmd_accel': [], 'bare_cmd_accel': []}
+    telemetry = {'pose': [], 'imu': []}
     recording = [False]
 
     def recorder(name):
@@ -182,9 +207,21 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
                 received[name].append((stamp, arrival))
         return on_msg
 
+    def telemetry_recorder(name):
+        def on_msg(msg):
+            if recording[0]:
+                arrival = time.time()
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                telemetry[name].append((arrival, stamp))
+        return on_msg
+
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     for name in received:
         node.create_subscription(AccelStamped, f'/{namespace}/{name}', recorder(name), qos)
+    if backend == 'mavlink':
+        for name, kind in (('pose', PoseStamped), ('imu', Imu)):
+            node.create_subscription(kind, f'/{namespace}/{name}', telemetry_recorder(name),
+                                     qos)
     try:
         end = time.monotonic() + warmup
         while time.monotonic() < end:
@@ -240,29 +277,57 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
             f'ros_{key}_tick_to_receipt_p50_ms': round(1e3 * percentile(latency, 50), 3),
             f'ros_{key}_tick_to_receipt_p99_ms': round(1e3 * percentile(latency, 99), 3),
         })
+    for name, samples in telemetry.items() if backend == 'mavlink' else ():
+        rate, p50, p99, std = telemetry_figures(samples)
+        figures.update({
+            f'ros_telemetry_{name}_rate_hz': round(rate, 3),
+            f'ros_telemetry_{name}_age_p50_ms': round(1e3 * p50, 3),
+            f'ros_telemetry_{name}_age_p99_ms': round(1e3 * p99, 3),
+            f'ros_telemetry_{name}_interarrival_std_ms': round(1e3 * std, 3),
+        })
     return figures
 
 
-BOUNDS = {'controller': '5 %, or bare + 1 where bare > 4 %', 'sim': '8 %',
-          'bridge': '5 % while driving', 'mavlink_vehicle': 'none: stands in for the vehicle'}
+#: Issue 19: each node's CPU at most this fraction of the bare node's of the same run.
+CPU_RATIO_BOUNDS = {'controller': 1.0 / 3.0, 'sim': 1.0 / 3.0, 'bridge': 0.5,
+                    'mavlink_vehicle': None}
+#: Issue 19: the controller's cmd_accel period deviation p99 and its tick to receipt
+#: p99 (what it was before, 2.5 ms), and the telemetry age p99 at a subscriber [ms].
+MS_BOUNDS = {'period_dev_p99_ms': 1.0, 'tick_to_receipt_p99_ms': 2.5, 'age_p99_ms': 5.0}
+
+
+def verdict(value, bound):
+    """Return the text that says whether ``value`` is within ``bound`` (None: no bound)."""
+    if bound is None:
+        return '(no bound: it stands in for the vehicle)'
+    return f'(bound {bound:.2f}: {"ok" if value <= bound else "BROKEN"})'
 
 
 def report(figures):
-    """Print each figure next to its baseline, their ratio, and the issue's bounds."""
+    """Print each figure next to its baseline, their ratio, and issue 19's bounds."""
     b = figures['ros_cpu_bare_pct']
-    for key, bound in BOUNDS.items():
+    for key, bound in CPU_RATIO_BOUNDS.items():
         c = figures.get(f'ros_cpu_{key}_pct')
         if c is not None:
-            print(f'CPU {key:15s} {c:6.2f} %  bare rclpy {b:6.2f} %  ratio {ratio(c, b):5.2f}'
-                  f'  (bound {bound})')
+            r = ratio(c, b)
+            print(f'CPU {key:15s} {c:6.2f} %  bare rclpy {b:6.2f} %  ratio {r:5.2f}  '
+                  f'{verdict(r, bound)}')
     for what in ('period_dev_p50_ms', 'period_dev_p99_ms', 'period_dev_max_ms',
                  'tick_to_receipt_p50_ms', 'tick_to_receipt_p99_ms'):
         value, base = figures[f'ros_controller_{what}'], figures[f'ros_bare_{what}']
-        bound = '  (bound 2 ms)' if what == 'period_dev_p99_ms' else ''
+        bound = f'  {verdict(value, MS_BOUNDS[what])}' if what in MS_BOUNDS else ''
         print(f'{what:24s} controller {value:7.3f}  bare {base:7.3f}  '
               f'ratio {ratio(value, base):5.2f}{bound}')
     print(f'rate controller {figures["ros_controller_rate_hz"]:.3f} Hz, '
           f'bare {figures["ros_bare_rate_hz"]:.3f} Hz')
+    for name in ('pose', 'imu'):
+        key = f'ros_telemetry_{name}'
+        if f'{key}_rate_hz' in figures:
+            p99 = figures[f'{key}_age_p99_ms']
+            print(f'telemetry {name:4s} at a subscriber: {figures[f"{key}_rate_hz"]:.1f} Hz, '
+                  f'age p50 {figures[f"{key}_age_p50_ms"]:.2f} ms p99 {p99:.2f} ms '
+                  f'{verdict(p99, MS_BOUNDS["age_p99_ms"])}, inter-arrival std '
+                  f'{figures[f"{key}_interarrival_std_ms"]:.2f} ms')
 
 
 def main(argv=None):
@@ -272,18 +337,23 @@ def main(argv=None):
     parser.add_argument('--warmup', type=float, default=8.0,
                         help='time after launch before measuring [s]')
     parser.add_argument('--namespace', default='pvtol_bench', help='namespace of the suite')
-    parser.add_argument('--backend', choices=('sim', 'mavlink'), default='sim',
+    parser.add_argument('--backend', choices=('sim', 'mavlink', 'both'), default='both',
                         help='sim: controller and sim node; mavlink: controller, bridge '
-                        '(armed and enabled) and the MAVLink vehicle simulator')
+                        '(armed and enabled) and the MAVLink vehicle simulator; both: one '
+                        'run of each (the default)')
     options = parser.parse_args(argv)
     why = ros_env().UNAVAILABLE
     if why:
         print(f'bench-ros skipped: {why}')
         return 0
-    figures = measure(options.namespace, options.seconds, options.warmup, 20.0,
-                      options.backend)
-    report(figures)
-    print(json.dumps(figures, sort_keys=True))
+    backends = ('sim', 'mavlink') if options.backend == 'both' else (options.backend,)
+    results = {}
+    for backend in backends:
+        print(f'-- backend {backend}, {options.seconds:g} s')
+        results[backend] = measure(options.namespace, options.seconds, options.warmup,
+                                   20.0, backend)
+        report(results[backend])
+    print(json.dumps(results if len(backends) > 1 else results[backends[0]], sort_keys=True))
     return 0
 
 

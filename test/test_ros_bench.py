@@ -15,6 +15,7 @@
 """The arithmetic of ``make bench-ros`` (bench/ros_bench.py), without ROS."""
 
 import importlib.util
+import math
 import os
 from pathlib import Path
 import subprocess
@@ -50,6 +51,23 @@ def test_period_deviation_finds_the_late_tick():
     assert p50 == pytest.approx(0.0, abs=1e-12)
     assert worst == pytest.approx(0.004, abs=1e-12)
     assert p99 == pytest.approx(0.004, abs=1e-12)   # 2 of 100 deviations are in the top 1 %
+
+
+def test_telemetry_figures_are_ages_and_the_spread_of_arrivals():
+    # 50 Hz stamps; each arrives 2 ms after its stamp, every tenth 12 ms after
+    samples = [(0.02 * i + (0.012 if i % 10 == 0 else 0.002), 0.02 * i) for i in range(1, 201)]
+    rate, p50, p99, std = ros_bench.telemetry_figures(samples)
+    assert rate == pytest.approx(50.0, rel=0.01)
+    assert p50 == pytest.approx(0.002) and p99 == pytest.approx(0.012)
+    # two gaps in ten off by 10 ms (30 ms into a late one, 10 ms out): 10 ms * sqrt(0.2)
+    assert std == pytest.approx(0.01 * math.sqrt(0.2), rel=0.02)
+    assert all(math.isnan(v) for v in ros_bench.telemetry_figures([(1.0, 1.0)]))
+
+
+def test_verdicts_name_the_broken_bound():
+    assert 'ok' in ros_bench.verdict(0.30, 1.0 / 3.0)
+    assert 'BROKEN' in ros_bench.verdict(0.40, 1.0 / 3.0)
+    assert 'no bound' in ros_bench.verdict(3.0, None)
 
 
 def test_percentile_is_nearest_rank():

@@ -18,5 +18,6 @@ What serves the nodes: parameters, their specs and files, the supervisor and the
 params (one table per node); paramspec (declaring, checking and loading them);
 configfiles (finding config/); supervisor (the controller node's behaviour without ROS);
 tickinputs (inputs queued for a node's tick: their order, depth and losses, without ROS);
+ticker (a steady-clock tick thread); cdr (the streamed messages' serialized form);
 rosnode (the rclpy helpers the nodes share); controller_node (the controller node).
 """

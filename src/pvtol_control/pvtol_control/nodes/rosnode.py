@@ -22,6 +22,7 @@ import signal
 import sys
 
 from pvtol_control.nodes.paramspec import ParamError
+from pvtol_control.nodes.ticker import SteadyTicker
 from pvtol_control.nodes.tickinputs import INPUT_PATHS, InputQueue, LossCounter
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
@@ -111,18 +112,21 @@ class TickInput:
     public take on a subscription).  Losses to a full history are estimated from the
     stamps (``tickinputs.LossCounter``).
 
+    ``raw``: the messages are the serialized bytes (``cdr`` reads them), on both paths.
+
     ``callbacks`` (the fallback, chosen by ``path`` or taken by itself when that call is
     missing or refuses its arguments, at start-up or later): an ordinary subscription
     whose callback puts each message with ``received()`` (its arrival time) into a
     ``tickinputs.InputQueue`` of ``depth``, which counts its losses exactly.
     """
 
-    def __init__(self, node, msg_type, topic, qos, depth, stamp_of, received, path='take'):
+    def __init__(self, node, msg_type, topic, qos, depth, stamp_of, received, path='take',
+                 raw=False):
         if path not in INPUT_PATHS:
             raise ParamError(f'input path {path!r} is not one of {", ".join(INPUT_PATHS)}')
         self.node, self.msg_type, self.topic = node, msg_type, topic
         self.qos, self.depth = qos, int(depth)
-        self._stamp_of, self._received = stamp_of, received
+        self._stamp_of, self._received, self.raw = stamp_of, received, raw
         self.queue = InputQueue(self.depth)
         self.losses = LossCounter(self.depth)
         self.sub = None
@@ -132,7 +136,7 @@ class TickInput:
         if path == 'take':
             self.sub = node.create_subscription(
                 msg_type, topic, self._never, _with_depth(qos, self.depth),
-                callback_group=TakenAtTick())
+                callback_group=TakenAtTick(), raw=raw)
             self.path = 'take'
             self._pending = self._take_all()     # a probe: None at once where it cannot
         if self.path != 'take':
@@ -145,7 +149,7 @@ class TickInput:
     def _open_callbacks(self):
         self.path = 'callbacks'
         self.sub = self.node.create_subscription(self.msg_type, self.topic, self._on_msg,
-                                                 self.qos)
+                                                 self.qos, raw=self.raw)
 
     def _on_msg(self, msg):
         self.queue.put((msg, self._received()))
@@ -195,6 +199,26 @@ class TickInput:
         return self.losses.full_takes + self.queue.full_takes
 
 
+def steady_ticker(node, period, callback, name, between=None):
+    """
+    Return a started ``ticker.SteadyTicker`` calling ``callback`` every ``period`` s.
+
+    ``between(timeout)`` is what the thread does while it waits (see ``ticker``).
+
+    A failure of ``callback`` is logged with its traceback and shuts rclpy down, so the
+    process ends (status 1 from ``spin``, which looks for ``node.ticker``) instead of
+    living on without its tick.
+    """
+    def failed(error, text):
+        if not rclpy.ok():              # shutting down: the publishers went first
+            ticker.failed = None
+            return
+        node.get_logger().error(f'{name} failed: {error}\n{text}')
+        rclpy.try_shutdown()
+    ticker = SteadyTicker(period, callback, name, failed, between=between)
+    return ticker.start()
+
+
 def header_stamp(msg):
     """Return the header stamp of ``msg`` in seconds."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -231,7 +255,8 @@ def spin(node_class, args=None):
         print(f'{node_class.__name__}: refused to start: {error}', file=sys.stderr)
         status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        if getattr(getattr(node, 'ticker', None), 'failed', None) is not None:
+            status = 1
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:

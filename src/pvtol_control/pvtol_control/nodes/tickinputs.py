@@ -27,6 +27,7 @@ taken at the tick most likely arrived.  Time is always an argument.
 from collections import deque
 import heapq
 import math
+import threading
 from typing import NamedTuple, Optional
 
 POSE = 'pose'
@@ -93,7 +94,7 @@ class InputQueue:
 
     The callback path (where rclpy cannot take without one): at most ``depth`` items,
     the oldest dropped when a new one comes to a full queue, each drop counted in
-    ``lost`` exactly.
+    ``lost`` exactly.  The callback and the tick may run in two threads.
     """
 
     def __init__(self, depth):
@@ -101,6 +102,7 @@ class InputQueue:
             raise ValueError(f'depth must be at least 1, not {depth!r}')
         self.depth = int(depth)
         self._items = deque()
+        self._lock = threading.Lock()
         self.lost = 0
         self.full_takes = 0
 
@@ -109,15 +111,17 @@ class InputQueue:
 
     def put(self, item):
         """Queue ``item``; a full queue drops its oldest and counts it."""
-        if len(self._items) >= self.depth:
-            self._items.popleft()
-            self.lost += 1
-        self._items.append(item)
+        with self._lock:
+            if len(self._items) >= self.depth:
+                self._items.popleft()
+                self.lost += 1
+            self._items.append(item)
 
     def take(self):
         """Return everything queued, oldest first, and empty the queue."""
-        items = list(self._items)
-        self._items.clear()
+        with self._lock:
+            items = list(self._items)
+            self._items.clear()
         if len(items) >= self.depth:
             self.full_takes += 1
         return items

@@ -116,3 +116,52 @@ def test_take_applies_every_sample_and_the_newest_of_each_counts():
     # the newest refused: no command this tick
     reasons = sup.take(0.10, [pose(0.06), pose(0.08, x=math.nan), imu(0.09)])
     assert len(reasons) == 1 and sup.tick(0.10) is None
+
+
+def test_on_sim_time_samples_ahead_of_the_lagging_clock_wait_for_it():
+    """The clock copy lags the queue by 70 ms of sim time: held, the commands are the same."""
+    lag, tick = 0.07, 0.05
+    stream = []
+    for i in range(400):                          # 4 s: imu at 100 Hz, pose at 50 Hz
+        t = round(0.01 * i, 6)
+        if i % 2 == 0:
+            stream.append(pose(t, x=0.1 * math.sin(t)))
+        stream.append(imu(t, rate=0.05 * math.cos(t)))
+    callbacks, held, judged = (ControllerSupervisor() for _ in range(3))
+    given = 0
+    outs = {'callbacks': [], 'held': [], 'judged': []}
+    for k in range(1, 75):
+        now = k * tick
+        # callbacks: each sample met once the clock had reached its stamp
+        for s in stream:
+            if now - tick < s.stamp <= now:
+                (callbacks.on_pose if s.kind == POSE else callbacks.on_imu)(
+                    s.stamp, *s.values, s.stamp)
+        outs['callbacks'].append(callbacks.tick(now))
+        # take: the queue already holds what was stamped up to now + lag
+        new = [s for s in stream[given:] if s.stamp <= now + lag]
+        given += len(new)
+        held.take(now, new, hold_ahead=True)
+        outs['held'].append(held.tick(now))
+        judged.take(now, new)
+        outs['judged'].append(judged.tick(now))
+    assert sum(o is not None for o in outs['callbacks']) > 70
+    assert outs['held'] == outs['callbacks']
+    # judged at the lagging clock, the newest samples look 70 ms ahead: refused
+    assert sum(o is not None for o in outs['judged']) < 5
+    assert 'in the future' in judged.reason
+
+
+def test_a_sample_that_only_waited_for_a_late_tick_is_not_refused_as_old():
+    sup = ControllerSupervisor({'input_timeout': 0.25})
+    assert sup.take(10.0, [pose(9.98), imu(9.99)]) == []
+    assert sup.tick(10.0) is not None
+    # the node stalls 0.4 s: what queued meanwhile arrived after the take at 10.0
+    stalled = [pose(10.0 + 0.02 * i) for i in range(1, 21)] + [
+        imu(10.0 + 0.01 * i) for i in range(1, 41)]
+    assert sup.take(10.4, stalled) == []
+    assert sup.tick(10.4) is not None and sup.state == 'active'
+    # one that was too old already at the previous take is refused, and says so
+    reasons = sup.take(10.45, [pose(10.10), pose(10.44), imu(10.44)])
+    assert len(reasons) == 1 and 'older than input_timeout' in reasons[0]
+    assert '0.350 s ago' in reasons[0]

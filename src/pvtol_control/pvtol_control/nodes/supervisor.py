@@ -64,6 +64,8 @@ class ControllerSupervisor:
         self.pose = None            # (t_sampled, x, z, pitch)
         self.imu = None             # (t_sampled, pitch_rate)
         self._stepped = None        # the pose time the observer was last stepped at
+        self._held = []             # samples stamped after the tick, for a later one
+        self._last_take = None      # when take() last ran: queued samples came after
         self.state = 'waiting'      # waiting | active | stale | refused
         self.reason = 'no pose and imu yet'
         self.last_output = None
@@ -122,24 +124,29 @@ class ControllerSupervisor:
         return True, ''
 
     # -- inputs -------------------------------------------------------------------
-    def on_pose(self, now, x, z, pitch, stamp=None):
+    def on_pose(self, now, x, z, pitch, stamp=None, earliest=None):
         """
         Record a pose received at ``now``, taken at ``stamp`` (default: ``now``).
 
         A non-finite one, or one whose stamp cannot be trusted, is dropped and said why.
+        ``earliest``: where only bounds of the arrival are known (a sample taken from a
+        queue arrived after ``earliest`` and by ``now``), the two checks of the stamp
+        each use the bound that makes a refusal certain: in the future against ``now``,
+        too old against ``earliest``.
         """
         stamp = self._checked('pose', now, stamp, (x, z, pitch),
-                              f'x={x!r}, z={z!r}, pitch={pitch!r}')
+                              f'x={x!r}, z={z!r}, pitch={pitch!r}', earliest)
         self.pose = None if stamp is None else (stamp, x, z, pitch)
         return stamp is not None
 
-    def on_imu(self, now, pitch_rate, stamp=None):
+    def on_imu(self, now, pitch_rate, stamp=None, earliest=None):
         """Record an imu pitch rate received at ``now``, taken at ``stamp``; checked too."""
-        stamp = self._checked('imu pitch rate', now, stamp, (pitch_rate,), repr(pitch_rate))
+        stamp = self._checked('imu pitch rate', now, stamp, (pitch_rate,), repr(pitch_rate),
+                              earliest)
         self.imu = None if stamp is None else (stamp, pitch_rate)
         return stamp is not None
 
-    def take(self, now, samples):
+    def take(self, now, samples, hold_ahead=False):
         """
         Apply the pose and imu samples queued since the last tick; return the refusals.
 
@@ -147,37 +154,60 @@ class ControllerSupervisor:
         held (``tickinputs.Sample``).  They are applied in stamp order (each input in
         the order it came, ``tickinputs.in_stamp_order``), each as ``on_pose`` /
         ``on_imu`` would have at its arrival: judged at the time it was ``received``
-        where the node knows it (a callback's), else at ``now``, when it is taken.
-        Then its age, and how far its stamp is in the future, are seen later than at
-        its arrival, by at most one of its input's sample periods for the newest of
-        each input, whose verdict is the one that counts.  The observer is then stepped
-        by ``tick`` at the newest pose, as it is when callbacks feed the samples one
-        by one.  Returns the reason of each refusal, in order.
+        where the node knows it (a callback's).  A sample taken from the queue arrived
+        after the previous take and by ``now``: it is refused as in the future when it
+        is ahead of ``now`` by more than ``stamp_tolerance``, and as too old when it
+        was already older than ``input_timeout`` at the previous take (so a sample
+        that only waited for a late tick is not refused for it).  A stamp in the
+        future is thus caught later than at arrival by at most the time the newest
+        sample of its input waited in the queue, up to one of its sample periods.
+        The observer is then stepped by ``tick`` at the newest pose, as it is when
+        callbacks feed the samples one by one.  Returns the reason of each refusal, in
+        order.
+
+        ``hold_ahead`` (the node runs on sim time): the node's clock is then a copy that
+        /clock callbacks move on, behind the samples the middleware has already
+        queued, so a sample stamped after ``now`` (by up to ``input_timeout``) is held
+        for the first tick whose time reaches its stamp, where a callback per sample
+        would have met it after the clock got there.  Without it, such a sample is
+        judged now (and refused when it is beyond ``stamp_tolerance``).
         """
+        due = self._held + list(samples)
+        self._held = []
+        if hold_ahead:
+            limit = now + self.values['input_timeout']
+            self._held = [s for s in due if now < s.stamp <= limit]
+            if self._held:
+                due = [s for s in due if not now < s.stamp <= limit]
+        earliest, self._last_take = self._last_take, now
         refusals = []
-        for sample in in_stamp_order(samples):
-            at = now if sample.received is None else sample.received
-            if sample.kind == POSE:
-                ok = self.on_pose(at, *sample.values, sample.stamp)
+        for sample in in_stamp_order(due):
+            if sample.received is None:
+                at, first = now, earliest
             else:
-                ok = self.on_imu(at, *sample.values, sample.stamp)
+                at, first = sample.received, None
+            if sample.kind == POSE:
+                ok = self.on_pose(at, *sample.values, sample.stamp, first)
+            else:
+                ok = self.on_imu(at, *sample.values, sample.stamp, first)
             if not ok:
                 refusals.append(self.reason)
         return refusals
 
-    def _checked(self, name, now, stamp, values, shown):
+    def _checked(self, name, now, stamp, values, shown, earliest=None):
         """Return the sample's stamp (``now`` if none), or None: refused and said why."""
         if not all(math.isfinite(v) for v in values):
             self._refuse(f'non-finite {name} refused ({shown})')
             return None
         stamp = now if stamp is None else stamp
-        why = self._stamp_refusal(name.split()[0], now, stamp)
+        why = self._stamp_refusal(name.split()[0], now, stamp,
+                                  now if earliest is None else min(now, earliest))
         if why:
             self._refuse(why)
             return None
         return stamp
 
-    def _stamp_refusal(self, name, now, stamp):
+    def _stamp_refusal(self, name, now, stamp, earliest):
         if not math.isfinite(stamp):
             return f'{name} with a non-finite stamp refused ({stamp!r})'
         ahead = stamp - now
@@ -185,9 +215,10 @@ class ControllerSupervisor:
             return (f'{name} stamped {ahead:.3f} s in the future refused (beyond '
                     f'stamp_tolerance {self.values["stamp_tolerance"]:g} s: are the clocks '
                     'of the computers synchronized?)')
-        if -ahead > self.values['input_timeout']:
-            return (f'{name} stamped {-ahead:.3f} s ago refused: older than input_timeout '
-                    f'{self.values["input_timeout"]:g} s when it arrived')
+        age = earliest - stamp
+        if age > self.values['input_timeout']:
+            return (f'{name} stamped {now - stamp:.3f} s ago refused: older than '
+                    f'input_timeout {self.values["input_timeout"]:g} s when it arrived')
         return ''
 
     def _refuse(self, reason):

@@ -27,33 +27,41 @@ they start), besides its 1 Hz report.  ground_truth goes out at the pose rate, t
 every fifth of them.
 
 One wake-up per physics tick: one steady timer steps the plant and publishes pose, imu,
-ground truth, the marker and the 1 Hz /diagnostics on their own divisions of it.
-cmd_accel waits in its subscription's queue (``rosnode.TickInput``, deep enough for
-``command_timeout``) and each tick takes it before it steps, so a command takes effect
-at the sim time a callback between the two ticks would have given it.  ``input_path:
-callbacks`` (or an rclpy that cannot take) queues it from a callback instead.
+ground truth, the marker and the 1 Hz /diagnostics on their own divisions of it.  The
+timer is a thread of its own (``ticker.SteadyTicker``), not an rclpy timer: each pass
+through rclpy's executor costs about what each of a plain rclpy node's 170 wake-ups a
+second costs, so a timer at the physics rate alone would cost more than half of such a
+node, more than the physics and the publishing.  The executor thread wakes only for
+parameters (a lock keeps it and the tick from the stepper at once).  cmd_accel waits in
+its subscription's queue (``rosnode.TickInput``, deep enough for ``command_timeout``)
+and each tick takes it before it steps, so a command takes effect at the sim time a
+callback between the two ticks would have given it.  ``input_path: callbacks`` (or an
+rclpy that cannot take) queues it from a callback instead.  cmd_accel comes, and pose,
+imu, ground truth and /clock go, serialized (``cdr``): rclpy's conversion of an Imu or
+an Odometry with their numpy covariance arrays cost more than the physics.  On wall time
+the samples of one tick share one clock reading.
 """
 
 import sys
+import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 from pvtol_control.core import frames
+from pvtol_control.nodes import cdr
 from pvtol_control.nodes.paramspec import ParamError
-from pvtol_control.nodes.rosnode import changes, declare, header_stamp, publisher, result
-from pvtol_control.nodes.rosnode import spin, TickInput
+from pvtol_control.nodes.rosnode import changes, declare, publisher, result
+from pvtol_control.nodes.rosnode import spin, steady_ticker, TickInput
 from pvtol_control.nodes.tickinputs import queue_depth
 from pvtol_sim.params import NODE_NAME, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 from pvtol_sim.stepper import SimStepper
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
 SENSOR_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -75,10 +83,12 @@ class SimNode(Node):
         self.publish_clock = self.values['publish_clock']
         if self.publish_clock and self.get_parameter('use_sim_time').value:
             raise ParamError('a node that publishes /clock must not use sim time itself')
+        self._lock = threading.Lock()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.cmd_in = TickInput(self, AccelStamped, 'cmd_accel', SENSOR_QOS,
-                                queue_depth(self.values['command_timeout']), header_stamp,
-                                lambda: self.sim.t, self.values['input_path'])
+                                queue_depth(self.values['command_timeout']),
+                                cdr.stamp_or_nan, lambda: self.sim.t,
+                                self.values['input_path'], raw=True)
         self.pose_pub = publisher(self, PoseStamped, 'pose', 10)
         self.imu_pub = publisher(self, Imu, 'imu', 10)
         self.truth_pub = publisher(self, Odometry, 'ground_truth', 10)
@@ -86,45 +96,53 @@ class SimNode(Node):
         self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
         self.clock_pub = publisher(self, ClockMsg, '/clock', 10) if self.publish_clock \
             else None
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(self.sim.tick_period, self._tick, clock=steady)
         self._motors_reported = None
         self._ticks_per_diagnostics = max(1, round(1.0 / self.sim.tick_period))
         self._ticks = 0
         self.refused_commands = 0
         self._truths = 0
-        # One message of each streamed kind, filled and published by _tick (publish copies
-        # it): new Imu and Odometry messages build their numpy covariance arrays each time.
-        self._pose_msg = PoseStamped(header=Header(frame_id='world'))
-        self._imu_msg = Imu(header=Header(frame_id='base_link'))
-        self._imu_msg.linear_acceleration_covariance[0] = -1.0    # not simulated
-        self._odom_msg = Odometry(header=Header(frame_id='world'), child_frame_id='base_link')
+        self._pose_cdr = cdr.PoseStampedEncoder('world')
+        self._imu_cdr = cdr.ImuEncoder(                               # no acceleration
+            'base_link', linear_acceleration_covariance=(-1.0,) + (0.0,) * 8)
+        self._odom_cdr = cdr.OdometryEncoder('world', 'base_link')
         self.get_logger().info(
             f'physics {config.physics_rate_hz:g} Hz, {self.sim.steps_per_tick} step(s) per '
             f'{self.sim.tick_period * 1e3:.1f} ms tick, eps = {config.epsilon:g}, '
             f'clock: {"sim time on /clock" if self.publish_clock else "wall"}; cmd_accel: '
             f'{self.cmd_in.path} (a queue of {self.cmd_in.depth})')
+        self.ticker = steady_ticker(self, self.sim.tick_period, self._tick, 'pvtol_sim_tick')
 
     def _on_set_parameters(self, params):
-        ok, reason = self.sim.reconfigure(changes(params))
+        with self._lock:
+            ok, reason = self.sim.reconfigure(changes(params))
         if not ok:
             self.get_logger().warning(f'parameter change refused: {reason}')
         return result(ok, reason)
 
     def _stamp(self, t):
-        if self.publish_clock:
-            return Time(nanoseconds=int(round(t * 1e9))).to_msg()
-        return self.get_clock().now().to_msg()
+        """Return (sec, nanosec) for a sample taken at sim time ``t`` (wall: now)."""
+        ns = int(round(t * 1e9)) if self.publish_clock else self.get_clock().now().nanoseconds
+        return divmod(ns, 1_000_000_000)
 
-    def _on_command(self, msg):
-        u1 = frames.u1_from_thrust_accel(msg.accel.linear.z)
+    def _on_command(self, data):
         try:
-            self.sim.command(u1, msg.accel.angular.y)
+            _, _, linear, angular = cdr.decode_accel_stamped(data)
+            accel_z, pitch_accel = linear[2], angular[1]
+        except cdr.CdrError:
+            msg = deserialize_message(data, AccelStamped)
+            accel_z, pitch_accel = msg.accel.linear.z, msg.accel.angular.y
+        u1 = frames.u1_from_thrust_accel(accel_z)
+        try:
+            self.sim.command(u1, pitch_accel)
         except ValueError as error:
             self.refused_commands += 1
             self.get_logger().warning(str(error), throttle_duration_sec=2.0)
 
     def _tick(self):
+        with self._lock:
+            self._step()
+
+    def _step(self):
         for msg, _ in self.cmd_in.take():
             self._on_command(msg)
         out = self.sim.tick()
@@ -132,43 +150,37 @@ class SimNode(Node):
         motors = self.sim.motors_on()
         if motors != self._motors_reported or self._ticks % self._ticks_per_diagnostics == 0:
             self._publish_diagnostics()           # a change at once, not at the next second
+        wall = None if self.publish_clock else self._stamp(out.t)     # one reading a tick
+
+        def stamp(t):
+            return wall if wall is not None else self._stamp(t)
         if self.clock_pub is not None:
-            self.clock_pub.publish(ClockMsg(clock=self._stamp(out.t)))
-        pose, imu = self._pose_msg, self._imu_msg
+            self.clock_pub.publish(cdr.encode_clock(*stamp(out.t)))
         for t, x, z, pitch in out.poses:
-            pose.header.stamp = self._stamp(t)
-            pose.pose.position.x, pose.pose.position.z = x, z
-            o = pose.pose.orientation
-            o.x, o.y, o.z, o.w = frames.pitch_quaternion(pitch)
-            self.pose_pub.publish(pose)
+            self.pose_pub.publish(self._pose_cdr.encode(
+                *stamp(t), (x, 0.0, z), frames.pitch_quaternion(pitch)))
         for t, rate, pitch in out.imus:
-            imu.header.stamp = self._stamp(t)
-            o = imu.orientation
-            o.x, o.y, o.z, o.w = frames.pitch_quaternion(pitch)
-            imu.angular_velocity.y = rate
-            self.imu_pub.publish(imu)
+            self.imu_pub.publish(self._imu_cdr.encode(
+                *stamp(t), frames.pitch_quaternion(pitch), (0.0, rate, 0.0)))
         if out.poses:
             self._truths += 1
-            self._publish_truth(out.t, out.truth, self._truths % MARKER_EVERY == 0)
+            self._publish_truth(stamp(out.t), out.truth, self._truths % MARKER_EVERY == 0)
 
-    def _publish_truth(self, t, truth, marker):
+    def _publish_truth(self, stamp, truth, marker):
         x, vx, z, vz, pitch, rate = truth
-        odom = self._odom_msg
-        odom.header.stamp = self._stamp(t)
-        odom.pose.pose.position.x, odom.pose.pose.position.z = x, z
         q = frames.pitch_quaternion(pitch)
-        o = odom.pose.pose.orientation
-        o.x, o.y, o.z, o.w = q
-        odom.twist.twist.linear.x, odom.twist.twist.linear.z = vx, vz
-        odom.twist.twist.angular.y = rate
-        self.truth_pub.publish(odom)
+        self.truth_pub.publish(self._odom_cdr.encode(*stamp, (x, 0.0, z), q, (vx, 0.0, vz),
+                                                     (0.0, rate, 0.0)))
         if not marker:
             return
         marker = Marker()
-        marker.header = odom.header
+        marker.header.frame_id = 'world'
+        marker.header.stamp.sec, marker.header.stamp.nanosec = stamp
         marker.ns, marker.id = 'pvtol', 0
         marker.type, marker.action = Marker.CUBE, Marker.ADD
-        marker.pose = odom.pose.pose
+        marker.pose.position.x, marker.pose.position.z = x, z
+        o = marker.pose.orientation
+        o.x, o.y, o.z, o.w = q
         marker.scale.x, marker.scale.y, marker.scale.z = 0.5, 0.5, 0.08
         marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.1, 0.5, 0.9, 1.0
         self.marker_pub.publish(marker)
@@ -188,8 +200,15 @@ class SimNode(Node):
             ('refused_commands', str(self.refused_commands)),
             ('cmd_accel_path', self.cmd_in.path), ('cmd_accel_lost', str(self.cmd_in.lost)))]
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self._stamp(self.sim.t)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = self._stamp(self.sim.t)
         self.diag_pub.publish(msg)
+
+    def destroy_node(self):
+        """Stop the tick before the publishers it uses go."""
+        ticker = getattr(self, 'ticker', None)
+        if ticker is not None:
+            ticker.stop()
+        super().destroy_node()
 
 
 def main(args=None):

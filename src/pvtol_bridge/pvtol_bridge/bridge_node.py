@@ -19,13 +19,16 @@ Subscribes ``cmd_accel``; publishes ``pose``, ``imu``, ``~/mavlink_out`` (what i
 the 18 override values, MANUAL_CONTROL x, y, z, r, or the custom mode it asks for),
 ``~/attitude_target_out`` (with ``command_interface: attitude_target``: type_mask, the
 quaternion w x y z, body roll, pitch, yaw rates, thrust) and ``/diagnostics``; services
-``~/enable`` and ``~/arm`` (std_srvs/SetBool).  A reader thread sleeps on the link and
-publishes each ATTITUDE / LOCAL_POSITION_NED sample as it arrives, its header stamped
-with the moment the autopilot took it (``time_boot_ms`` mapped to ROS time by the
-core's ``BootClock``); one steady-clock timer at ``rate_hz`` ticks the core (the
-override stream) with ``time.monotonic()``.  A lock keeps the two from the core at
-once; every decision is the core's.  On shutdown the reader stops and the core's
-failsafe runs before the link closes.
+``~/enable`` and ``~/arm`` (std_srvs/SetBool).  One thread of its own
+(``ticker.SteadyTicker``) ticks the core (the override stream) at ``rate_hz`` with
+``time.monotonic()`` and, between ticks, sleeps on the link and publishes each
+ATTITUDE / LOCAL_POSITION_NED sample as it arrives, its header stamped with the moment
+the autopilot took it (``time_boot_ms`` mapped to ROS time by the core's
+``BootClock``).  The executor serves only the services and parameters (a pass through
+it per tick cost more than the tick), under a lock that keeps them and the thread from
+the core at once; every decision is the core's.  On shutdown the thread stops and the
+core's failsafe runs before the link closes; a failure in the thread ends the node the
+same way.
 
 cmd_accel wakes nobody: it waits in its subscription's queue (``rosnode.TickInput``,
 deep enough for ``command_timeout``) and the tick takes it just before it ticks the
@@ -33,7 +36,9 @@ core, which sends it.  Each taken command is given to the core with the time it 
 likely arrived (``tickinputs.arrival_estimate``: its stamp's age where the clocks
 agree, never before the previous tick nor after this one), so its freshness is judged
 as a callback at its arrival would have judged it.  Where rclpy cannot take, a
-callback queues it with its arrival time instead.
+callback queues it with its arrival time instead.  cmd_accel comes, and pose and imu go,
+serialized (``cdr``): rclpy's conversion of messages to and from Python objects cost
+more than the rest of the reader's work.
 """
 
 import threading
@@ -46,13 +51,14 @@ from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
 from pvtol_bridge.telemetry import PoseSample
 from pvtol_control.core import frames
+from pvtol_control.nodes import cdr
 from pvtol_control.nodes.paramspec import ParamError
-from pvtol_control.nodes.rosnode import changes, declare, header_stamp, publisher, result
-from pvtol_control.nodes.rosnode import spin, TickInput
+from pvtol_control.nodes.rosnode import changes, declare, publisher, result
+from pvtol_control.nodes.rosnode import spin, steady_ticker, TickInput
 from pvtol_control.nodes.tickinputs import arrival_estimate, queue_depth
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, Header, Int32MultiArray
 from std_srvs.srv import SetBool
@@ -80,24 +86,19 @@ class BridgeNode(Node):
         self.target_pub = publisher(self, Float64MultiArray, '~/attitude_target_out', 10)
         self.diag_pub = publisher(self, DiagnosticArray, '/diagnostics', 10)
         self.cmd_in = TickInput(self, AccelStamped, 'cmd_accel', qos_profile_sensor_data,
-                                queue_depth(config.command_timeout), header_stamp,
-                                time.monotonic)
+                                queue_depth(config.command_timeout), cdr.stamp_or_nan,
+                                time.monotonic, raw=True)
         self._period = 1.0 / config.rate_hz
         self._last_take = None
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(SetBool, '~/arm', self._on_arm)
-        self.timer = self.create_timer(1.0 / config.rate_hz, self._on_tick,
-                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._last_diag = 0.0
         self._failsafe_logged = None
-        # One message of each kind, filled and published by the reader thread: a new Imu
-        # builds three numpy covariance arrays, at 50 Hz and more.
-        self._pose_msg = PoseStamped(header=Header(frame_id='world'))
-        self._imu_msg = Imu(header=Header(frame_id='base_link'))
-        self._imu_msg.linear_acceleration_covariance[0] = -1.0   # not measured
-        self._reading = True
-        self._reader = threading.Thread(target=self._read, name='mavlink_reader', daemon=True)
-        self._reader.start()
+        self._pose_cdr = cdr.PoseStampedEncoder('world')
+        self._imu_cdr = cdr.ImuEncoder(                               # not measured
+            'base_link', linear_acceleration_covariance=(-1.0,) + (0.0,) * 8)
+        self.ticker = steady_ticker(self, self._period, self._on_tick, 'pvtol_bridge',
+                                    between=self._read)
         self.get_logger().info(f'MAVLink on {merged["url"]} as system '
                                f'{config.source_system}; failsafe {config.failsafe_action}; '
                                f'cmd_accel: {self.cmd_in.path} (a queue of '
@@ -113,17 +114,32 @@ class BridgeNode(Node):
         self.values = proposed
         return result(True)
 
+    @staticmethod
+    def _command(data):
+        """Return (stamp, accel z, pitch accel) of a serialized cmd_accel."""
+        try:
+            stamp, _, linear, angular = cdr.decode_accel_stamped(data)
+            return stamp, linear[2], angular[1]
+        except cdr.CdrError:
+            msg = deserialize_message(data, AccelStamped)
+            return (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
+                    msg.accel.linear.z, msg.accel.angular.y)
+
     def _take_commands(self, now):
-        """Return [(arrival, msg)] of the cmd_accel queued since the previous tick."""
+        """Return [(arrival, accel z, pitch accel)] of the cmd_accel queued since the last."""
         taken = self.cmd_in.take()
         earliest = now - self._period if self._last_take is None else self._last_take
         self._last_take = now
         if not taken:
             return []
         ros_now = self.get_clock().now().nanoseconds * 1e-9
-        return [(arrival if arrival is not None else
-                 arrival_estimate(now, earliest, ros_now - header_stamp(msg)), msg)
-                for msg, arrival in taken]
+        out = []
+        for data, arrival in taken:
+            stamp, accel_z, pitch_accel = self._command(data)
+            if arrival is None:
+                arrival = arrival_estimate(now, earliest, ros_now - stamp)
+            out.append((arrival, accel_z, pitch_accel))
+        return out
 
     def _on_enable(self, request, response):
         with self._lock:
@@ -139,32 +155,29 @@ class BridgeNode(Node):
         self.get_logger().info(f'arm {request.data}: {response.message}')
         return response
 
-    def _read(self):
-        """Reader thread: publish each sample as it arrives, stamped with its sample time."""
-        link = self.core.link
-        while self._reading:
-            link.wait(0.1)
-            with self._lock:
-                if not self._reading:
-                    return
-                samples = self.core.poll(time.monotonic())
-            if not samples:
-                continue
-            # one ROS-clock reading per batch: each sample's stamp is it less its age
-            ros_ns, mono = self.get_clock().now().nanoseconds, time.monotonic()
-            for sample in samples:
-                stamp_ns = max(0, ros_ns - max(0, int(round((mono - sample.t) * 1e9))))
-                if isinstance(sample, PoseSample):
-                    self.pose_pub.publish(self._pose(sample, stamp_ns))
-                else:
-                    self.imu_pub.publish(self._imu(sample, stamp_ns))
+    def _read(self, timeout):
+        """Between ticks: sleep on the link; publish each sample as it arrives (stamped)."""
+        if not self.core.link.wait(min(timeout, 0.1)):
+            return
+        with self._lock:
+            samples = self.core.poll(time.monotonic())
+        if not samples:
+            return
+        # one ROS-clock reading per batch: each sample's stamp is it less its age
+        ros_ns, mono = self.get_clock().now().nanoseconds, time.monotonic()
+        for sample in samples:
+            stamp_ns = max(0, ros_ns - max(0, int(round((mono - sample.t) * 1e9))))
+            if isinstance(sample, PoseSample):
+                self.pose_pub.publish(self._pose(sample, stamp_ns))
+            else:
+                self.imu_pub.publish(self._imu(sample, stamp_ns))
 
     def _on_tick(self):
         now = time.monotonic()
         commands = self._take_commands(now)
         with self._lock:
-            for arrival, msg in commands:
-                self.core.set_command(arrival, msg.accel.linear.z, msg.accel.angular.y)
+            for arrival, accel_z, pitch_accel in commands:
+                self.core.set_command(arrival, accel_z, pitch_accel)
             sent = self.core.tick(now)
             failsafe = self.core.failsafe
             status = None
@@ -184,24 +197,17 @@ class BridgeNode(Node):
         if status is not None:
             self.diag_pub.publish(self._diagnostics(status))
 
-    @staticmethod
-    def _stamped(msg, stamp_ns, pitch, q):
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        q.x, q.y, q.z, q.w = frames.pitch_quaternion(pitch)
-        return msg
-
     def _pose(self, sample, stamp_ns):
-        """Fill the one PoseStamped this thread publishes (publish copies it)."""
-        msg = self._pose_msg
-        p = msg.pose.position
-        p.x, p.y, p.z = sample.x, sample.y, sample.z  # y: across the plane, not for (2)
-        return self._stamped(msg, stamp_ns, sample.pitch, msg.pose.orientation)
+        """Return the serialized PoseStamped of a sample (y: across the plane, not (2))."""
+        return self._pose_cdr.encode(*divmod(stamp_ns, 1_000_000_000),
+                                     (sample.x, sample.y, sample.z),
+                                     frames.pitch_quaternion(sample.pitch))
 
     def _imu(self, sample, stamp_ns):
-        """Fill the one Imu this thread publishes (publish copies it)."""
-        msg = self._imu_msg
-        msg.angular_velocity.y = sample.pitch_rate
-        return self._stamped(msg, stamp_ns, sample.pitch, msg.orientation)
+        """Return the serialized Imu of a sample: its orientation and pitch rate."""
+        return self._imu_cdr.encode(*divmod(stamp_ns, 1_000_000_000),
+                                    frames.pitch_quaternion(sample.pitch),
+                                    (0.0, sample.pitch_rate, 0.0))
 
     def _diagnostics(self, status):
         level = DiagnosticStatus.OK
@@ -221,10 +227,9 @@ class BridgeNode(Node):
     def destroy_node(self):
         """Run the failsafe (land or release), close the link, then destroy the node."""
         core = getattr(self, 'core', None)
-        reader = getattr(self, '_reader', None)
-        if reader is not None:
-            self._reading = False
-            reader.join(1.0)
+        ticker = getattr(self, 'ticker', None)
+        if ticker is not None:
+            ticker.stop()
         if core is not None:
             with self._lock:
                 core.shutdown(time.monotonic())

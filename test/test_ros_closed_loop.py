@@ -16,7 +16,8 @@
 Topic level, sim + controller launched together on sim time (5x real time).
 
 cmd_accel at 20 +- 1 Hz; the paper's experiment settles (ground truth within 1 cm and
-5 mm); a new setpoint moves the vehicle there; invalid parameters are refused.
+5 mm); a new setpoint moves the vehicle there; invalid parameters are refused; both
+nodes take their inputs at the tick (issue 19), and their queues lose few samples.
 """
 
 import math
@@ -35,6 +36,7 @@ if UNAVAILABLE:
         pytest.skip(UNAVAILABLE)
 else:
     from ament_index_python.packages import get_package_share_directory
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import AccelStamped, PointStamped
     from launch import LaunchDescription
     from launch.actions import IncludeLaunchDescription
@@ -77,6 +79,14 @@ else:
             cls.node.create_subscription(Odometry, f'/{NS}/ground_truth', cls.truth.append,
                                          qos_profile_sensor_data)
             cls.setpoint_pub = cls.node.create_publisher(PointStamped, f'/{NS}/setpoint', 10)
+            cls.status = {}
+
+            def on_diag(msg):
+                for s in msg.status:
+                    cls.status[s.name] = {kv.key: kv.value for kv in s.values}
+            cls.node.create_subscription(DiagnosticArray, '/diagnostics', on_diag,
+                                         QoSProfile(depth=100,
+                                                    reliability=ReliabilityPolicy.RELIABLE))
 
         @classmethod
         def tearDownClass(cls):
@@ -140,3 +150,26 @@ else:
                 self.assertTrue(res.reason)
             res = set_double('a', 0.26)
             self.assertTrue(res.successful, res.reason)
+
+        def test_5_inputs_are_taken_at_the_tick_and_few_are_lost(self):
+            ok = spin_until(self.node, lambda: 'pvtol_controller: control' in self.status
+                            and 'pvtol_sim: plant' in self.status, 10.0)
+            self.assertTrue(ok, f'no /diagnostics from both nodes: {sorted(self.status)}')
+            controller = self.status['pvtol_controller: control']
+            sim = self.status['pvtol_sim: plant']
+            seconds = float(sim['sim_time_s'])
+            print(f'\ncontroller: {controller["input_path"]}, lost pose '
+                  f'{controller["pose_lost"]} of {50 * seconds:.0f}, imu '
+                  f'{controller["imu_lost"]} of {100 * seconds:.0f}, setpoint '
+                  f'{controller["setpoint_lost"]}; sim: {sim["cmd_accel_path"]}, lost '
+                  f'cmd_accel {sim["cmd_accel_lost"]}')
+            self.assertEqual(controller['input_path'], 'take')
+            self.assertEqual(sim['cmd_accel_path'], 'take')
+            # A queue holds input_timeout (0.25 s of sim time, 50 ms of wall time here at
+            # 5x) at 200 Hz: only a stall of the controller's process longer than that
+            # loses anything, and then samples too old to be used.  A queue that is not
+            # emptied, or too small for a tick's samples, loses most of them.
+            self.assertLessEqual(int(controller['pose_lost']), 0.05 * 50 * seconds)
+            self.assertLessEqual(int(controller['imu_lost']), 0.05 * 100 * seconds)
+            self.assertEqual(controller['setpoint_lost'], '0')
+            self.assertLessEqual(int(sim['cmd_accel_lost']), 0.05 * 20 * seconds)

@@ -17,7 +17,11 @@ Topic level, the controller alone, fed by this test on sim time it publishes its
 
 When pose and imu stop, cmd_accel stops within input_timeout; a non-finite pose never
 becomes a command (and none is sent while it is all there is); good inputs bring the
-commands back by themselves; /diagnostics says why.
+commands back by themselves; /diagnostics says why.  Two controllers hear the same
+inputs: ``pvtol_controller`` takes them at its tick (``input_path: take``, the default,
+which must be the path in force under this rclpy) and ``pvtol_controller_callbacks``
+with a callback per message (the fallback), on ``cmd_accel_callbacks``; each is held to
+every rule, and neither loses a sample.
 """
 
 import math
@@ -49,16 +53,21 @@ else:
 
     NS = 'pvtol'
     TIMEOUT = 0.25     # input_timeout of config/paper.yaml
+    #: node name -> (its input_path, the topic it commands on)
+    CONTROLLERS = {'pvtol_controller': ('take', 'cmd_accel'),
+                   'pvtol_controller_callbacks': ('callbacks', 'cmd_accel_callbacks')}
 
     @pytest.mark.launch_test
     def generate_test_description():
         params = os.path.join(get_package_share_directory('pvtol_control'), 'config',
                               'paper.yaml')
         return LaunchDescription([
-            Node(package='pvtol_control', executable='controller', name='pvtol_controller',
-                 namespace=NS, parameters=[params, {'use_sim_time': True}]),
-            launch_testing.actions.ReadyToTest(),
-        ])
+            Node(package='pvtol_control', executable='controller', name=name, namespace=NS,
+                 parameters=[params, {'use_sim_time': True, 'input_path': path}],
+                 remappings=[('cmd_accel', topic),
+                             ('velocity_estimate', f'velocity_estimate_{path}')])
+            for name, (path, topic) in CONTROLLERS.items()
+        ] + [launch_testing.actions.ReadyToTest()])
 
     class TestControllerSafety(unittest.TestCase):
         """The test node plays the simulator: it owns /clock, pose and imu."""
@@ -68,10 +77,11 @@ else:
             rclpy.init()
             cls.node = rclpy.create_node('pvtol_safety_probe')
             reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-            cls.cmds = []
+            cls.cmds = {name: [] for name in CONTROLLERS}
             cls.diags = []
-            cls.node.create_subscription(AccelStamped, f'/{NS}/cmd_accel', cls.cmds.append,
-                                         reliable)
+            for name, (_, topic) in CONTROLLERS.items():
+                cls.node.create_subscription(AccelStamped, f'/{NS}/{topic}',
+                                             cls.cmds[name].append, reliable)
             cls.node.create_subscription(DiagnosticArray, '/diagnostics', cls.diags.append,
                                          reliable)
             cls.clock_pub = cls.node.create_publisher(Clock, '/clock', 10)
@@ -105,45 +115,65 @@ else:
                     self.imu_pub.publish(imu)
                 spin_until(self.node, lambda: False, 0.004)
 
-        def commands_between(self, t0, t1):
-            return [m for m in self.cmds if t0 < stamp_s(m) <= t1]
+        def commands_between(self, name, t0, t1):
+            return [m for m in self.cmds[name] if t0 < stamp_s(m) <= t1]
+
+        def diagnostics(self, name):
+            """Return the key/values of the newest /diagnostics status of ``name``."""
+            values = {}
+            for m in self.diags:
+                for s in m.status:
+                    if s.name == f'{name}: control':
+                        values = {kv.key: kv.value for kv in s.values}
+            return values
 
         def test_1_commands_flow_then_stop_within_the_input_timeout(self):
-            ok = spin_until(self.node, lambda: self.pose_pub.get_subscription_count() > 0
-                            and self.clock_pub.get_subscription_count() > 0, 20.0)
-            self.assertTrue(ok, 'the controller did not subscribe')
+            ok = spin_until(self.node, lambda: self.pose_pub.get_subscription_count() > 1
+                            and self.clock_pub.get_subscription_count() > 1, 20.0)
+            self.assertTrue(ok, 'the controllers did not subscribe')
             self.run_for(2.0)
-            flowing = self.commands_between(1.0, 2.0)
-            self.assertGreaterEqual(len(flowing), 18)
+            for name in CONTROLLERS:
+                flowing = self.commands_between(name, 1.0, 2.0)
+                self.assertGreaterEqual(len(flowing), 18, name)
             last_input = self.t - (self.t * 100 % 2) / 100.0
             self.run_for(1.0, send=False)
-            after = [stamp_s(m) for m in self.commands_between(last_input, self.t)]
-            self.assertTrue(after, 'commands stopped before the timeout')
-            self.assertLessEqual(max(after) - last_input, TIMEOUT + 1e-6)
             spin_until(self.node, lambda: False, 0.5)
-            self.assertEqual(self.commands_between(last_input + TIMEOUT + 1e-6, 1e9), [])
+            for name in CONTROLLERS:
+                after = [stamp_s(m) for m in self.commands_between(name, last_input, self.t)]
+                self.assertTrue(after, f'{name}: commands stopped before the timeout')
+                self.assertLessEqual(max(after) - last_input, TIMEOUT + 1e-6, name)
+                self.assertEqual(
+                    self.commands_between(name, last_input + TIMEOUT + 1e-6, 1e9), [], name)
 
         def test_2_stale_is_reported_and_good_inputs_resume(self):
             self.diags.clear()
             self.run_for(1.2, send=False)     # diagnostics are published at 1 Hz (sim time)
-            values = {kv.key: kv.value for m in self.diags for s in m.status
-                      if s.name.startswith('pvtol_controller') for kv in s.values}
-            self.assertEqual(values.get('state'), 'stale')
+            for name, (path, _) in CONTROLLERS.items():
+                values = self.diagnostics(name)
+                self.assertEqual(values.get('state'), 'stale', name)
+                self.assertEqual(values.get('input_path'), path, name)
+                self.assertEqual([values.get(f'{k}_lost') for k in ('pose', 'imu')],
+                                 ['0', '0'], name)
             t0 = self.t
             self.run_for(1.0)
-            self.assertGreaterEqual(len(self.commands_between(t0 + 0.1, self.t)), 15)
+            for name in CONTROLLERS:
+                self.assertGreaterEqual(len(self.commands_between(name, t0 + 0.1, self.t)),
+                                        15, name)
 
         def test_3_non_finite_pose_never_becomes_a_command(self):
             t0 = self.t
             self.run_for(1.0, pose=(math.nan, 0.15))
             self.run_for(0.5, pose=(0.0, math.inf))
             spin_until(self.node, lambda: False, 0.5)
-            sent = self.commands_between(t0 + 0.05, self.t)
-            self.assertEqual([round(stamp_s(m) - t0, 3) for m in sent], [],
-                             'a command was sent from a non-finite pose')
-            for m in self.cmds:
-                self.assertTrue(math.isfinite(m.accel.linear.z)
-                                and math.isfinite(m.accel.angular.y))
+            for name in CONTROLLERS:
+                sent = self.commands_between(name, t0 + 0.05, self.t)
+                self.assertEqual([round(stamp_s(m) - t0, 3) for m in sent], [],
+                                 f'{name}: a command was sent from a non-finite pose')
+                for m in self.cmds[name]:
+                    self.assertTrue(math.isfinite(m.accel.linear.z)
+                                    and math.isfinite(m.accel.angular.y))
             t1 = self.t
             self.run_for(1.0)
-            self.assertGreaterEqual(len(self.commands_between(t1 + 0.1, self.t)), 15)
+            for name in CONTROLLERS:
+                self.assertGreaterEqual(len(self.commands_between(name, t1 + 0.1, self.t)),
+                                        15, name)

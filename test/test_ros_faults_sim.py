@@ -115,8 +115,9 @@ else:
                   f'{self.truth[-1].pose.pose.position.z:.3f} m')
             self.assertIn('motors stopped', status.message)
             self.assertEqual(values['motors_on'], 'False')
-            # the sim judges the age from when its callback took the command, by its 5 ms
-            # ticks; transport and executor delays on this loaded 2-core machine come on top
+            # the sim judges the age from the tick that took the command (the sim time of
+            # the step before, as a callback's), by its 10 ms ticks; transport and
+            # scheduling delays on this loaded 2-core machine come on top
             self.assertGreaterEqual(when - last, COMMAND_TIMEOUT - 0.02)
             self.assertLessEqual(when - last, COMMAND_TIMEOUT + 0.08)
             self.assertLess(self.truth[-1].pose.pose.position.z, 0.005)   # on the ground

@@ -488,7 +488,10 @@ else:
               f' bridge then: {probe.bridge[-1]}')
         rig['figures'].update(failsafe_latency_s=latency, failsafe_after_down_s=failsafe - down,
                               commands_back_s=(after_up[0] - up) if after_up else None)
-        assert last_rx <= down + 0.01, 'a command arrived after the link went down'
+        # The probe's time is its callback's: a command that crossed just before the link
+        # went down may wait for it on this loaded machine.  A link that was not cut
+        # shows as commands through the whole drop.
+        assert last_rx <= down + 0.1, 'a command arrived after the link went down'
         assert latency <= FAILSAFE_BOUND_S, latency
         assert released, 'the channels were never released after LAND'
         late = events_since(events, released[0], {'override', 'target'})

@@ -59,10 +59,11 @@ def publisher(node, msg_type, topic, qos=10):
     """
     Create a publisher without rclpy's default event handlers; return it.
 
-    Each handler is a waitable the executor walks on every wake (about 170 a second in
-    the controller), and on a publisher the defaults only repeat what the subscriber
-    on the other end reports itself (incompatible QoS or type).  Subscriptions keep
-    theirs: there a mismatch means our node receives nothing, and it says so.
+    Each handler is a waitable the executor walks on every wake, and on a publisher the
+    defaults only repeat what the subscriber on the other end reports itself
+    (incompatible QoS or type).  Subscriptions keep theirs (a ``TickInput``'s too:
+    ``TakenAtTick`` lets them be waited on): there a mismatch means our node receives
+    nothing, and it says so.
     """
     return node.create_publisher(msg_type, topic, qos,
                                  event_callbacks=PublisherEventCallbacks(

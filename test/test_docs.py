@@ -218,8 +218,9 @@ def source_text():
 @functools.lru_cache(maxsize=None)
 def topics():
     """Topic names the nodes create (relative, ~/private or /absolute)."""
-    made = re.findall(r"(?:publisher|create_subscription)\(\s*(?:self,\s*)?\w+,\s*'([^']+)'",
-                      source_text())
+    made = re.findall(
+        r"(?:publisher|create_subscription|TickInput)\(\s*(?:self,\s*)?\w+,\s*'([^']+)'",
+        source_text())
     return set(made)
 
 

@@ -24,6 +24,7 @@ with pitch -6 degrees and no coupling.  The validation machinery is pvtol_contro
 import math
 
 from pvtol_control.nodes.paramspec import ParamSpec
+from pvtol_control.nodes.tickinputs import INPUT_PATHS
 
 NODE_NAME = 'pvtol_sim'
 
@@ -62,4 +63,8 @@ SIM_PARAMS = (
     ParamSpec('publish_clock', False, 'publish /clock (sim time) at the physics rate'),
     ParamSpec('realtime_factor', 1.0, 'simulated seconds per wall second', 0.01, 100.0,
               read_only=True),
+    ParamSpec('input_path', 'take',
+              'how cmd_accel reaches the physics tick: take (queued, taken at the tick) or '
+              'callbacks (one wake-up per message; the fallback where rclpy cannot take)',
+              read_only=True, choices=INPUT_PATHS),
 )

@@ -199,29 +199,23 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
     telemetry = {'pose': [], 'imu': []}
     recording = [False]
 
-    def recorder(name):
+    def recorder(into, stamp_first=True):
+        """Return a callback appending (stamp, arrival), or (arrival, stamp), to ``into``."""
         def on_msg(msg):
             if recording[0]:
                 arrival = time.time()
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                received[name].append((stamp, arrival))
-        return on_msg
-
-    def telemetry_recorder(name):
-        def on_msg(msg):
-            if recording[0]:
-                arrival = time.time()
-                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                telemetry[name].append((arrival, stamp))
+                into.append((stamp, arrival) if stamp_first else (arrival, stamp))
         return on_msg
 
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     for name in received:
-        node.create_subscription(AccelStamped, f'/{namespace}/{name}', recorder(name), qos)
+        node.create_subscription(AccelStamped, f'/{namespace}/{name}', recorder(received[name]),
+                                 qos)
     if backend == 'mavlink':
         for name, kind in (('pose', PoseStamped), ('imu', Imu)):
-            node.create_subscription(kind, f'/{namespace}/{name}', telemetry_recorder(name),
-                                     qos)
+            node.create_subscription(kind, f'/{namespace}/{name}',
+                                     recorder(telemetry[name], False), qos)
     try:
         end = time.monotonic() + warmup
         while time.monotonic() < end:

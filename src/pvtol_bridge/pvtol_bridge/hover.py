@@ -253,15 +253,12 @@ class HoverEstimator:
         return self._commands[-1][1] if self._commands else None
 
     def _command_at(self, t):
-        k = None
-        for time_sent, value in self._commands:
+        """Return the command in force at ``t`` (the first one before any was sent)."""
+        # Newest first: the sample's time is near the end of the (time-ordered) history.
+        for time_sent, value in reversed(self._commands):
             if time_sent <= t:
-                k = value
-            else:
-                break
-        if k is None and self._commands:
-            k = self._commands[0][1]
-        return k
+                return value
+        return self._commands[0][1] if self._commands else None
 
     def measure(self, now, z, vz, tilt):
         """

@@ -164,15 +164,17 @@ def throttle_mid(channel):
     return (1000 * (r_in - low) // (channel.high - low)) / 1000.0
 
 
+def _ardupilot_curve(s, mid, e):
+    t = s * 0.5 / mid if s < mid else 0.5 + (s - mid) * 0.5 / (1.0 - mid)
+    return t * (1.0 - e) + e * t * t * t
+
+
 def curve(mapping, stick):
     """Throttle output in [0, 1] for a throttle stick in [0, 1] (the autopilot's curve)."""
     s = _clamp(stick, 0.0, 1.0)
     hover = mapping.hover_throttle
     if mapping.throttle_curve == 'ardupilot':
-        mid = throttle_mid(mapping.throttle)
-        t = s * 0.5 / mid if s < mid else 0.5 + (s - mid) * 0.5 / (1.0 - mid)
-        e = _expo(hover)
-        return t * (1.0 - e) + e * t * t * t
+        return _ardupilot_curve(s, throttle_mid(mapping.throttle), _expo(hover))
     if mapping.throttle_curve == 'px4':
         return 2.0 * s * hover if s <= 0.5 else hover + (s - 0.5) * 2.0 * (1.0 - hover)
     return s
@@ -188,10 +190,11 @@ def inverse_curve(mapping, output):
         return out / (2.0 * hover) if out <= hover else 0.5 + (out - hover) / (2.0 * (1.0 - hover))
     if mapping.throttle_curve == 'linear':
         return out
+    stick_mid, e = throttle_mid(mapping.throttle), _expo(hover)
     low, high = 0.0, 1.0   # the curve is increasing on [0, 1]: bisect
     for _ in range(50):
         mid = 0.5 * (low + high)
-        if curve(mapping, mid) < out:
+        if _ardupilot_curve(mid, stick_mid, e) < out:
             low = mid
         else:
             high = mid

@@ -186,15 +186,17 @@ def px4_stick(output, minimum, hover, maximum=1.0):
     return _clamp(0.5 + 0.5 * (output - hover) / max(maximum - hover, 1e-3), 0.5, 1.0)
 
 
+def _ardupilot_curve(s, mid, e):
+    t = s * 0.5 / mid if s < mid else 0.5 + (s - mid) * 0.5 / (1.0 - mid)
+    return t * (1.0 - e) + e * t * t * t
+
+
 def curve(mapping, stick):
     """Throttle output in [0, 1] for a throttle stick in [0, 1] (the autopilot's curve)."""
     s = _clamp(stick, 0.0, 1.0)
     hover = mapping.hover_throttle
     if mapping.throttle_curve == 'ardupilot':
-        mid = throttle_mid(mapping.throttle)
-        t = s * 0.5 / mid if s < mid else 0.5 + (s - mid) * 0.5 / (1.0 - mid)
-        e = _expo(hover)
-        return t * (1.0 - e) + e * t * t * t
+        return _ardupilot_curve(s, throttle_mid(mapping.throttle), _expo(hover))
     if mapping.throttle_curve == 'px4':
         return px4_thrust(s, PX4_MANTHR_MIN, hover)
     return s
@@ -210,10 +212,11 @@ def inverse_curve(mapping, output):
         return out
     if mapping.throttle_curve == 'linear':
         return out
+    stick_mid, e = throttle_mid(mapping.throttle), _expo(hover)
     low, high = 0.0, 1.0   # the curve is increasing on [0, 1]: bisect
     for _ in range(50):
         mid = 0.5 * (low + high)
-        if curve(mapping, mid) < out:
+        if _ardupilot_curve(mid, stick_mid, e) < out:
             low = mid
         else:
             high = mid

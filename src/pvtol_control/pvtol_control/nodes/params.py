@@ -23,6 +23,7 @@ d 0.03, T = 1/20 s, k11 4, k12 2, k21 4, k22 2, and its scenario's hover target
 import math
 
 from pvtol_control.nodes.paramspec import ParamSpec
+from pvtol_control.nodes.tickinputs import INPUT_PATHS
 
 NODE_NAME = 'pvtol_controller'
 
@@ -60,4 +61,8 @@ CONTROLLER_PARAMS = (
               1e-9, 1.0),
     ParamSpec('gain_check_epsilon', 0.0,
               'the |epsilon| the gain checker assumes for M of (43) and (64)', 0.0, 10.0),
+    ParamSpec('input_path', 'take',
+              'how pose, imu and setpoint reach the tick: take (queued, taken at the tick: '
+              'one wake-up per period) or callbacks (one wake-up per message; the fallback '
+              'where rclpy cannot take)', read_only=True, choices=INPUT_PATHS),
 )

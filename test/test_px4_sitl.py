@@ -199,7 +199,9 @@ def test_px4_sitl_commands_stopped_auto_land_within_half_a_second(tmp_path):
     # last command, and AUTO.LAND in its 1 Hz heartbeat within the second after
     assert result['land_after'] is not None and result['land_after'] <= 0.5
     assert result['land_heartbeat_after'] <= result['land_after'] + 1.05
-    assert result['disarmed'] and abs(result['z_end']) < 0.3      # landed where it took off
+    # landed (PX4's land detector) and disarmed; PX4's own z then is only its estimate,
+    # which once read 0.67 m above the take-off point with the vehicle on the ground
+    assert result['disarmed'] and 'Landing detected' in ' '.join(result['texts'])
     assert 'Failsafe activated' not in log
 
 

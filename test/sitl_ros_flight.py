@@ -15,7 +15,7 @@
 """
 The real-autopilot flight through ``ros2 launch`` (run by test_sitl.py, inside the namespace).
 
-    python3 sitl_ros_flight.py SCENARIO.yaml MAVLINK.yaml OUT.json [--engage]
+    python3 sitl_ros_flight.py SCENARIO.yaml MAVLINK.yaml OUT.json [--engage | --px4]
 
 launches ``pvtol.launch.py backend:=mavlink vehicle_url:=tcp:127.0.0.1:5760`` (the
 controller and the bridge node against the SITL started beside it), waits for the
@@ -31,6 +31,12 @@ STABILIZE and ``pose`` is above 1.5 m, and the flight ends when the pilot's swit
 LOITER ends the bridge's control.  The JSON then holds the height at engagement, the
 lowest and highest point while the bridge drove, the mean |z - 2| over its last 15 s,
 the failsafe that ended it and how many frames asked for a mode after the enable.
+
+With ``--px4`` the autopilot is PX4 SITL (run by test_px4_sitl.py): the bridge listens on
+``udpin:127.0.0.1:14550``; a ground station on PX4's second link (UDP 14540) asks for
+STABILIZED before ``~/arm``, as a pilot would with QGroundControl; and the setpoints
+and the recorded x, z are relative to where the vehicle stood when armed (PX4's local
+origin is not its take-off point).
 """
 
 import json
@@ -43,6 +49,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
+from pvtol_bridge import modes
+from pvtol_bridge.link import MavlinkLink
 from pvtol_control.core import frames
 from pvtol_sim.figures import flight_figures
 import rclpy
@@ -59,15 +67,41 @@ def say(text):
     print(f'[sitl_ros_flight] {text}', file=sys.stderr, flush=True)
 
 
-def main(scenario, mavlink, out_path, engage=False):
+def px4_stabilized(timeout=60.0):
+    """As a ground station on PX4's second link: ask for STABILIZED until it shows."""
+    link = MavlinkLink('udpin:127.0.0.1:14540', 250, 190)
+    try:
+        deadline = time.monotonic() + timeout
+        asked = -math.inf
+        while time.monotonic() < deadline:
+            now = time.monotonic()
+            if now - asked > 1.0:
+                asked = now
+                mav = link.mav
+                link.send(mav.heartbeat_encode(6, 8, 0, 0, 0))
+                link.send(mav.command_long_encode(1, 1, 176, 0, 1, modes.PX4_STABILIZED >> 16,
+                                                  0, 0, 0, 0, 0))
+            link.wait(0.05)
+            for msg, _ in link.receive():
+                if msg.get_type() == 'HEARTBEAT' and msg.get_srcSystem() == 1 \
+                        and msg.custom_mode == modes.PX4_STABILIZED:
+                    return
+        raise RuntimeError('PX4 never showed STABILIZED')
+    finally:
+        link.close()
+
+
+def main(scenario, mavlink, out_path, engage=False, px4=False):
+    url = 'udpin:127.0.0.1:14550' if px4 else 'tcp:127.0.0.1:5760'
     launch = subprocess.Popen(
         ['ros2', 'launch', 'pvtol_control', 'pvtol.launch.py', 'backend:=mavlink',
          f'namespace:={NS}', f'params_file:={scenario}', f'mavlink_params_file:={mavlink}',
-         'vehicle_url:=tcp:127.0.0.1:5760'], start_new_session=True)
+         f'vehicle_url:={url}'], start_new_session=True)
     rclpy.init()
     node = rclpy.create_node('pvtol_sitl_probe')
     reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    state = {'pose': None, 'diag': {}, 'rows': [], 'modes_asked': 0, 'heights': []}
+    state = {'pose': None, 'diag': {}, 'rows': [], 'modes_asked': 0, 'heights': [],
+             'rest': (0.0, 0.0)}
     t0 = [None]
 
     def on_pose(msg):
@@ -84,7 +118,8 @@ def main(scenario, mavlink, out_path, engage=False):
         q = pose.pose.orientation
         p = pose.pose.position
         pwm = msg.data[1] if len(msg.data) == 18 else 0
-        state['rows'].append((time.monotonic() - t0[0], p.x, p.y, p.z,
+        x0, z0 = state['rest']
+        state['rows'].append((time.monotonic() - t0[0], p.x - x0, p.y, p.z - z0,
                               frames.pitch_from_quaternion(q.x, q.y, q.z, q.w),
                               float(pwm) if pwm not in (0, 65535) else math.nan,
                               float(state['diag'].get('hover_estimate', 'nan'))))
@@ -117,6 +152,9 @@ def main(scenario, mavlink, out_path, engage=False):
         if not spin_until(lambda: state['diag'].get('autopilot_params') == 'in force'
                           and state['pose'] is not None, 150.0):
             raise RuntimeError(f'no telemetry or parameters: {state["diag"]}')
+        if px4:
+            say('a ground station asks PX4 for STABILIZED')
+            px4_stabilized()
         say('arming')
         deadline = time.monotonic() + 90.0
         while state['diag'].get('armed') != 'True':
@@ -124,6 +162,18 @@ def main(scenario, mavlink, out_path, engage=False):
                 raise RuntimeError(f'not armed: {state["diag"].get("statustext")}')
             call('arm', True)
             spin_until(lambda: state['diag'].get('armed') == 'True', 7.0)
+
+        def aim(x, z):
+            x0, z0 = state['rest']
+            target = PointStamped(point=Point(x=x0 + x, y=0.0, z=z0 + z))
+            target.header.frame_id = 'world'
+            target.header.stamp = node.get_clock().now().to_msg()
+            setpoint.publish(target)
+        if px4:                         # the setpoint above where it stands, first
+            p = state['pose'].pose.position
+            state['rest'] = (p.x, p.z)
+            aim(0.0, 1.5)
+            spin_until(lambda: False, 0.5)
         res = None
         for _ in range(20):
             res = call('enable', True)
@@ -135,9 +185,7 @@ def main(scenario, mavlink, out_path, engage=False):
         say(res.message)
         t0[0] = time.monotonic()
         spin_until(lambda: time.monotonic() - t0[0] >= STEP[0], 200.0)
-        target = PointStamped(point=Point(x=STEP[1], y=0.0, z=STEP[2]))
-        target.header.frame_id = 'world'
-        setpoint.publish(target)
+        aim(STEP[1], STEP[2])
         say('setpoint step to x = 1 m')
         spin_until(lambda: time.monotonic() - t0[0] >= 95.0, 100.0)
         call('enable', False)
@@ -187,4 +235,5 @@ def _engaged(node, state, t0, call, spin_until, out_path):
 
 
 if __name__ == '__main__':
-    sys.exit(main(*sys.argv[1:4], engage='--engage' in sys.argv[4:]))
+    sys.exit(main(*sys.argv[1:4], engage='--engage' in sys.argv[4:],
+                  px4='--px4' in sys.argv[4:]))

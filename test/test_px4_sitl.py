@@ -213,3 +213,29 @@ def test_px4_sitl_pilots_posctl_ends_the_bridges_control(tmp_path):
     # the bridge sees it in its own 1 Hz heartbeat, and stops within one period (50 ms)
     assert result['stopped_after'] - result['seen_after'] <= 0.06
     assert result['modes_asked_after'] == []
+
+
+def test_px4_sitl_stabilized_through_ros2_launch(tmp_path):
+    """The STABILIZED flight through ros2 launch: the bridge node and the controller."""
+    sys.path.insert(0, str(HERE))
+    from ros_env import UNAVAILABLE
+    if UNAVAILABLE:
+        pytest.skip(UNAVAILABLE)
+    import yaml
+    with open(find_config('paper.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    doc['/**/pvtol_controller']['ros__parameters']['setpoint_z'] = 1.5
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(yaml.safe_dump(doc))
+    out = tmp_path / 'ros.json'
+    flight = [sys.executable, str(HERE / 'sitl_ros_flight.py'), str(scenario),
+              str(_params(tmp_path)), str(out), '--px4']
+    done, log = _beside_px4(flight, tmp_path)
+    assert done.returncode == 0, (done.stderr[-3000:], log[-2000:])
+    result = json.loads(out.read_text())
+    figures = result['figures']
+    _report('STABILIZED through ros2 launch', figures)
+    print('  issue 17 bounds missed:', failures(figures) or 'none')
+    assert result['rows'] > 95 * 20 * 0.9            # ~mavlink_out at 20 Hz
+    assert 'Failsafe activated' not in log
+    assert not failures(figures), failures(figures)

@@ -138,12 +138,24 @@ class Bench:
         return self.vehicle.mode
 
 
-def test_mode_switches_are_acknowledged_twice_and_judged_by_the_heartbeat():
-    bench = Bench(mode='stabilize')
+def armed_in_stabilized(spool=3.5, climb=None, **overrides):
+    """Return a Bench armed in STABILIZED with the sticks low, spooled ``spool`` s.
+
+    ``climb``: then ``climb`` s at 0.7 of the throttle stick (in the air).
+    """
+    bench = Bench(mode='stabilize', **overrides)
     bench.sticks = (0, 0, 0, 0)
     bench.run(0.5)
-    bench.command(400, 1)                              # armed in STABILIZED, sticks low
-    bench.run(0.5)
+    bench.command(400, 1)
+    bench.run(spool)
+    if climb is not None:
+        bench.sticks = (0, 0, 700, 0)
+        bench.run(climb)
+    return bench
+
+
+def test_mode_switches_are_acknowledged_twice_and_judged_by_the_heartbeat():
+    bench = armed_in_stabilized(spool=0.5)                  # sticks low
     assert bench.vehicle.armed
     bench.sticks = None                                # no sticks: ACRO cannot run
     bench.run(0.6)
@@ -185,11 +197,7 @@ def test_integers_are_sent_bytewise_as_px4_does():
 
 
 def test_the_stabilized_curve_moves_to_the_hover_thrust_estimate_above_one_metre():
-    bench = Bench(mode='stabilize', mpc_thr_hover=0.42)
-    bench.sticks = (0, 0, 0, 0)
-    bench.run(0.5)
-    bench.command(400, 1)
-    bench.run(3.5)                                     # spooled up
+    bench = armed_in_stabilized(mpc_thr_hover=0.42)         # spooled up
     copter = bench.vehicle.copter
     bench.sticks = (0, 0, 500, 0)
     bench.run(0.2)
@@ -204,13 +212,7 @@ def test_the_stabilized_curve_moves_to_the_hover_thrust_estimate_above_one_metre
 
 
 def test_rc_loss_holds_five_seconds_then_returns_and_land_only_warns():
-    bench = Bench(mode='stabilize')
-    bench.sticks = (0, 0, 0, 0)
-    bench.run(0.5)
-    bench.command(400, 1)
-    bench.run(3.5)
-    bench.sticks = (0, 0, 700, 0)
-    bench.run(3.0)                                     # in the air
+    bench = armed_in_stabilized(climb=3.0)                  # in the air
     bench.sticks = None
     bench.run(0.45)
     assert bench.mode == px4.STABILIZED                # COM_RC_LOSS_T 0.5 s
@@ -224,11 +226,7 @@ def test_rc_loss_holds_five_seconds_then_returns_and_land_only_warns():
 
 
 def test_offboard_needs_its_stream_and_falls_back_to_posctl_with_the_sticks():
-    bench = Bench(mode='stabilize')
-    bench.sticks = (0, 0, 0, 0)
-    bench.run(0.5)
-    bench.command(400, 1)
-    bench.run(0.5)
+    bench = armed_in_stabilized(spool=0.5)
     bench.command(176, 1, 6, 0)
     bench.run(0.1)
     assert bench.acks(176)[-1] == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
@@ -250,13 +248,7 @@ def test_offboard_needs_its_stream_and_falls_back_to_posctl_with_the_sticks():
 
 
 def test_moving_sticks_in_auto_land_are_the_pilot_taking_over():
-    bench = Bench(mode='stabilize')
-    bench.sticks = (0, 0, 0, 0)
-    bench.run(0.5)
-    bench.command(400, 1)
-    bench.run(3.5)
-    bench.sticks = (0, 0, 700, 0)
-    bench.run(3.0)
+    bench = armed_in_stabilized(climb=3.0)
     bench.command(21)                                  # NAV_LAND
     bench.run(0.5)
     assert bench.mode == px4.LAND

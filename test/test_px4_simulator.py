@@ -370,3 +370,16 @@ def test_the_bridge_core_reads_the_simulators_parameters_as_px4s():
     assert config.profile == 'px4'
     assert math.isclose(merged['angle_max'], math.radians(35.0), rel_tol=1e-6)
     assert Bridge is not None and values['hover_throttle'] == SIH_HOVER
+
+
+@pytest.mark.parametrize('profile, custom_mode', [('ardupilot', 0), ('px4', 7 << 16)])
+def test_the_airborne_start_knows_stabilize_by_each_autopilots_mode_number(profile,
+                                                                           custom_mode):
+    from types import SimpleNamespace
+    from pvtol_sim.mavlink_runner import _flying, IN_AIR
+    bridge = SimpleNamespace(armed=True, landed_state=IN_AIR, custom_mode=custom_mode,
+                             config=SimpleNamespace(profile=profile))
+    assert _flying(bridge, 'STABILIZE')                 # PX4 calls it STABILIZED
+    assert not _flying(bridge, 'ACRO')
+    bridge.landed_state = IN_AIR - 1                    # on the ground: not yet
+    assert not _flying(bridge, 'STABILIZE')

@@ -34,7 +34,7 @@ from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.crossaxis import cross_plane
 from pvtol_bridge.flight import Clock, Flight, HandshakeError
 from pvtol_bridge.link import load_signing_key, MavlinkLink
-from pvtol_bridge.modes import mode_name
+from pvtol_bridge.modes import pilot_mode
 from pvtol_bridge.sender import mavlink
 from pvtol_control.core.controller import Controller
 from pvtol_control.nodes.paramspec import ParamError, whole_ratio
@@ -213,9 +213,15 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
 
 
 def _flying(bridge, mode):
-    """Whether the pilot has the vehicle armed, in the air and in ``mode`` (engagement)."""
-    return (bridge.armed and bridge.landed_state == IN_AIR
-            and mode_name(bridge.config.profile, bridge.custom_mode) == mode)
+    """
+    Whether the pilot has the vehicle armed, in the air and in ``mode`` (engagement).
+
+    ``mode`` is the pilot's name for it (STABILIZE or ACRO), compared as the autopilot's
+    custom mode: PX4 calls STABILIZE STABILIZED.
+    """
+    wanted = pilot_mode(bridge.config.profile, mode)
+    return (bridge.armed and bridge.landed_state == IN_AIR and wanted is not None
+            and bridge.custom_mode == wanted)
 
 
 def _wind(bridge):

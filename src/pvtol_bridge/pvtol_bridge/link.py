@@ -27,12 +27,17 @@ import hashlib
 import os
 import select
 import socket
+import sys
 
 os.environ.setdefault('MAVLINK20', '1')
 
 from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set first)
+from pymavlink.generator.mavcrc import x25crc  # noqa: E402
 
 URL_SCHEMES = ('udpin:', 'udpout:', 'tcp:', 'tcpin:', 'udp:')
+#: The telemetry that arrives tens of times a second, decoded without pymavlink's parser
+#: (``FastFrames``; messages without arrays only); everything else goes through pymavlink.
+FAST_MESSAGES = ('ATTITUDE', 'LOCAL_POSITION_NED')
 
 
 class LinkError(RuntimeError):
@@ -120,6 +125,68 @@ def check_signature(mav, msgbuf, src_system, src_component):
     return True
 
 
+class FastFrames:
+    """
+    The unsigned MAVLink 2 frames of the high-rate telemetry, decoded as pymavlink would.
+
+    pymavlink's parser costs about 35 us a frame in pure Python (byte buffer, state
+    machine, generic decode), a third of what the bridge spends at 100 frames a second.
+    A datagram holds whole frames, so each of the ``names`` is checked and unpacked
+    here with pymavlink's own message class (its struct, CRC extra, field order) and
+    its CRC function: the same message object, a third of the cost.  Anything else
+    (another message, MAVLink 1, a signed or corrupt frame, a frame cut short) is
+    pymavlink's from that byte on, so what is returned is what pymavlink returns;
+    ``test_link`` holds the two against each other on random and hostile datagrams.
+    """
+
+    def __init__(self, mav, names=FAST_MESSAGES):
+        module = sys.modules[type(mav).__module__]
+        self._header = module.MAVLink_header
+        self._types = {}
+        for cls in module.mavlink_map.values():
+            if cls.msgname in names and all(n == 0 for n in cls.array_lengths):
+                self._types[cls.id] = (cls, cls.unpacker, cls.unpacker.size,
+                                       bytes([cls.crc_extra]), tuple(cls.orders))
+
+    def split(self, data):
+        """
+        Return (messages, rest): the fast frames at the start of ``data``, decoded.
+
+        ``rest`` is where the first frame that is not one starts (b'' at the end),
+        for pymavlink's parser; a fast frame after it is pymavlink's too.
+        """
+        out = []
+        i, n = 0, len(data)
+        header, types = self._header, self._types
+        while n - i >= 12 and data[i] == 0xFD and data[i + 2] == 0:
+            length = data[i + 1]
+            end = i + 10 + length
+            if end + 2 > n:
+                break
+            msgid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+            entry = types.get(msgid)
+            if entry is None:
+                break
+            cls, unpacker, size, extra, orders = entry
+            crc = x25crc(data[i + 1:end] + extra).crc
+            if crc != data[end] | data[end + 1] << 8:
+                break
+            payload = data[i + 10:end]
+            if length < size:
+                payload += bytes(size - length)
+            values = unpacker.unpack(payload[:size])
+            msg = cls(*[values[k] for k in orders])
+            msg._signed = False
+            msg._msgbuf = bytearray(data[i:end + 2])
+            msg._payload = msg._msgbuf[6:-2]
+            msg._crc = crc
+            msg._header = header(msgid, 0, data[i + 3], length, data[i + 4], data[i + 5],
+                                 data[i + 6])
+            out.append(msg)
+            i = end + 2
+        return out, data[i:]
+
+
 class MavlinkLink:
     """A pymavlink connection with sender addresses, pinning and signing."""
 
@@ -144,6 +211,8 @@ class MavlinkLink:
                                     allow_unsigned_callback=None)
             self.mav.check_signature = functools.partial(check_signature, self.mav)
         self._udp = isinstance(self.conn, mavutil.mavudp)
+        # signed frames are pymavlink's (and check_signature's) alone
+        self._fast = None if self.signing else FastFrames(self.mav)
         self.bad_frames = 0
         self.send_errors = 0
         self._pinned = False
@@ -206,8 +275,12 @@ class MavlinkLink:
         """
         mav = self.mav
         messages = []
+        if self._fast is not None:
+            messages, data = self._fast.split(data)
+            if not data:
+                return messages
         try:
-            messages = mav.parse_buffer(data) or []
+            messages += mav.parse_buffer(data) or []
             cut = False
             while mav.buf_len() > 0:
                 cut = True

@@ -19,10 +19,10 @@ SIH's ground truth beside PX4's estimate (run by test_px4_sitl.py inside the nam
 
 listens on PX4's second link (UDP 14540), asks it for HIL_STATE_QUATERNION (SIH's ground
 truth: PX4 streams it from the ``*_groundtruth`` topics) and LOCAL_POSITION_NED (EKF2's
-estimate) at 50 Hz, and writes each as a line: ``["T", t, north, east, up, v_north,
-v_east]`` (metres from the first truth sample) or ``["E", t, north, east, up, v_north,
-v_east]`` (PX4's local frame), t [s] on this script's clock.  ``truth_figures``
-compares the two.
+estimate) at 50 Hz and ATTITUDE (EKF2's) at 25 Hz, and writes each as a line: ``["T", t,
+north, east, up, v_north, v_east, pitch, roll]`` (metres from the first truth sample,
+radians), ``["E", t, north, east, up, v_north, v_east]`` (PX4's local frame) or ``["A",
+t, pitch, roll]``, t [s] on this script's clock.  ``truth_figures`` compares them.
 """
 
 import json
@@ -36,6 +36,20 @@ from pvtol_bridge.link import MavlinkLink
 EARTH = 6371000.0
 
 
+def pitch_roll(q):
+    """Return (pitch, roll) [rad] of a unit quaternion (w, x, y, z), MAVLink's Euler angles."""
+    w, x, y, z = q
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return pitch, math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+
+
+def _nearest(rows, t, j):
+    """Advance ``j`` to the last of ``rows`` (by time) at or before ``t``; return it."""
+    while j + 1 < len(rows) and rows[j + 1][1] <= t:
+        j += 1
+    return j
+
+
 def record(out_path, seconds):
     link = MavlinkLink('udpin:127.0.0.1:14540', 250, 192)
     start, asked, origin = time.monotonic(), -math.inf, None
@@ -46,8 +60,8 @@ def record(out_path, seconds):
                 asked = now
                 mav = link.mav
                 link.send(mav.heartbeat_encode(6, 8, 0, 0, 0))
-                for message in (115, 32):
-                    link.send(mav.command_long_encode(1, 1, 511, 0, message, 20000,
+                for message, interval in ((115, 20000), (32, 20000), (30, 40000)):
+                    link.send(mav.command_long_encode(1, 1, 511, 0, message, interval,
                                                       0, 0, 0, 0, 0))
             link.wait(0.05)
             for msg, _ in link.receive():
@@ -60,9 +74,11 @@ def record(out_path, seconds):
                     north = math.radians((msg.lat - origin[0]) * 1e-7) * EARTH
                     east = math.radians((msg.lon - origin[1]) * 1e-7) * EARTH * math.cos(lat0)
                     row = ['T', t, north, east, (msg.alt - origin[2]) / 1000.0,
-                           msg.vx / 100.0, msg.vy / 100.0]
+                           msg.vx / 100.0, msg.vy / 100.0, *pitch_roll(msg.attitude_quaternion)]
                 elif kind == 'LOCAL_POSITION_NED':
                     row = ['E', t, msg.x, msg.y, -msg.z, msg.vx, msg.vy]
+                elif kind == 'ATTITUDE':
+                    row = ['A', t, msg.pitch, msg.roll]
                 else:
                     continue
                 out.write(json.dumps(row) + '\n')
@@ -75,7 +91,10 @@ def truth_figures(path, start, end):
 
     ``truth_drift``: the largest horizontal distance of the true position from where it
     was at ``start``; ``position_error``, ``velocity_error``: rms over both horizontal
-    axes of estimate - truth (the position's mean offset at ``start`` removed).
+    axes of estimate - truth (the position's mean offset at ``start`` removed);
+    ``pitch_error_mean``, ``pitch_error_std`` [deg]: EKF2's pitch - the truth's, and
+    ``pitch_error_swing`` [deg], how far its 5-s means spread (max - min): a tilt the
+    estimate does not see is a horizontal force of g tan(error) on the vehicle.
     """
     rows = [json.loads(line) for line in open(path)]
     truth = [r for r in rows if r[0] == 'T' and start <= r[1] <= end]
@@ -84,15 +103,28 @@ def truth_figures(path, start, end):
         return {}
     pairs, j = [], 0
     for r in truth:
-        while j + 1 < len(estimate) and estimate[j + 1][1] <= r[1]:
-            j += 1
+        j = _nearest(estimate, r[1], j)
         pairs.append((r, estimate[j]))
     t0, e0 = pairs[0]
     pos = [(e[i] - e0[i]) - (r[i] - t0[i]) for r, e in pairs for i in (2, 3)]
     vel = [e[i] - r[i] for r, e in pairs for i in (5, 6)]
-    return {'truth_drift': max(math.hypot(r[2] - t0[2], r[3] - t0[3]) for r in truth),
-            'position_error': math.sqrt(statistics.fmean(v * v for v in pos)),
-            'velocity_error': math.sqrt(statistics.fmean(v * v for v in vel))}
+    out = {'truth_drift': max(math.hypot(r[2] - t0[2], r[3] - t0[3]) for r in truth),
+           'position_error': math.sqrt(statistics.fmean(v * v for v in pos)),
+           'velocity_error': math.sqrt(statistics.fmean(v * v for v in vel))}
+    attitude = [r for r in rows if r[0] == 'A' and start <= r[1] <= end]
+    truth = [r for r in truth if len(r) > 7]
+    if len(attitude) > 10 and len(truth) > 10:
+        errors, j = [], 0
+        for a in attitude:
+            j = _nearest(truth, a[1], j)
+            errors.append((a[1], math.degrees(a[2] - truth[j][7])))
+        means = [statistics.fmean(e for t, e in errors if w <= t < w + 5.0)
+                 for w in range(int(start), int(end) - 4)
+                 if any(w <= t < w + 5.0 for t, _ in errors)]
+        out.update({'pitch_error_mean': statistics.fmean(e for _, e in errors),
+                    'pitch_error_std': statistics.pstdev(e for _, e in errors),
+                    'pitch_error_swing': max(means) - min(means)})
+    return out
 
 
 if __name__ == '__main__':

@@ -383,3 +383,29 @@ def test_the_airborne_start_knows_stabilize_by_each_autopilots_mode_number(profi
     assert not _flying(bridge, 'ACRO')
     bridge.landed_state = IN_AIR - 1                    # on the ground: not yet
     assert not _flying(bridge, 'STABILIZE')
+
+
+def test_the_ahrs_pitch_wanders_as_px4_sihs_ekf2_did():
+    # EKF2's pitch against SIH's truth: 0.46-0.82 degrees std, correlated over 8-11 s
+    import random
+    from pvtol_sim.airframe import Body
+    from pvtol_sim.mavlink_vehicle import VehicleConfig
+    from pvtol_sim.plant import SimConfig
+    config = VehicleConfig(ahrs_pitch_bias_deg=-1.5, ahrs_pitch_wander_deg=0.6,
+                           ahrs_wander_tc=10.0)
+    body, h = Body(config, SimConfig(pitch0=0.0), random.Random(3)), 0.05
+    errors = []
+    for _ in range(40000):                             # 2000 s, 200 correlation times
+        body._wander_step(h)
+        errors.append(math.degrees(body.ahrs_attitude()[1]) + 1.5)
+    mean = sum(errors) / len(errors)
+    std = math.sqrt(sum((e - mean) ** 2 for e in errors) / len(errors))
+    lag = int(10.0 / h)
+    corr = sum((a - mean) * (b - mean) for a, b in zip(errors, errors[lag:])) / (
+        (len(errors) - lag) * std * std)
+    assert abs(mean) < 0.2 and std == pytest.approx(0.6, rel=0.2)
+    assert corr == pytest.approx(math.exp(-1.0), abs=0.15)
+    still = Body(VehicleConfig(ahrs_pitch_bias_deg=-1.5), SimConfig(pitch0=0.0),
+                 random.Random(3))
+    still._wander_step(h)
+    assert math.degrees(still.ahrs_attitude()[1]) == pytest.approx(-1.5)   # SITL: no wander

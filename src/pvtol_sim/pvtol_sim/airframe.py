@@ -29,7 +29,8 @@ libraries/SITL/SIM_Multicopter.cpp, SIM_Frame.cpp), measured on SITL:
   moved 2 cm while it crept, then 0.3 m as it leapt out); in the air the drag acts on
   its velocity through the air; roll moves it across the plane, pushed by a small
   constant ``cross_disturbance`` and a random walk ``cross_gust``; and the attitude the
-  autopilot believes (its AHRS) is off the true one by a small bias.
+  autopilot believes (its AHRS) is off the true one by a small bias, and its pitch by a
+  slow random error around it (``ahrs_pitch_wander_deg``, none on SITL, PX4 SIH's EKF2).
 
 Drag and wind are SITL's (libraries/SITL/SIM_Frame.cpp ``Frame::calculate_forces``,
 SIM_Motor.cpp, SIM_Aircraft.cpp): the air's velocity over the vehicle (``wind``,
@@ -105,6 +106,7 @@ class Body:
         self._cross = [0.0, 0.0]     #: cross-plane position, velocity [m, m/s]
         self._roll = [0.0, 0.0]      #: roll, roll rate [rad, rad/s] (FRD)
         self._gust = 0.0
+        self._wander = None          #: the AHRS pitch's slow error [rad] (first: at rest)
         self._creeping = True
         self.u = (0.0, 0.0)          #: the plant's last (u1, u2)
 
@@ -113,7 +115,19 @@ class Body:
         cfg = self.config
         pitch = self.plant.state[4]
         return (self._roll[0] + math.radians(cfg.ahrs_roll_bias_deg),
-                -pitch + math.radians(cfg.ahrs_pitch_bias_deg))
+                -pitch + math.radians(cfg.ahrs_pitch_bias_deg) + (self._wander or 0.0))
+
+    def _wander_step(self, h):
+        """Advance the AHRS pitch's slow error (``ahrs_pitch_wander_deg``): Gauss-Markov."""
+        std = math.radians(self.config.ahrs_pitch_wander_deg)
+        if std <= 0.0:
+            return
+        if self._wander is None:
+            self._wander = self._rng.gauss(0.0, std)
+            return
+        decay = math.exp(-h / self.config.ahrs_wander_tc)
+        self._wander = (self._wander * decay
+                        + self._rng.gauss(0.0, std * math.sqrt(1.0 - decay * decay)))
 
     def rates(self):
         """Return the body (roll, pitch) rates [rad/s, FRD]."""
@@ -142,6 +156,7 @@ class Body:
         _, _, z, _, pitch, _ = self.plant.ros_state()
         roll = self._roll[0]
         self.time += h
+        self._wander_step(h)
         drag = self._drag(h, thrust, z)
         u1 = thrust * math.cos(roll)
         self.u = (u1, -pitch_acc)

@@ -119,11 +119,17 @@ TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 #: noise's one correlation time here is the horizontal's).  The position's error is not
 #: modelled here (``horizontal_position_error`` 0): as an independent random walk of
 #: 0.15 m it made the simulated flights drift 2.6 m where the SITL flights drifted 0.8,
-#: so it would test a harsher estimator than PX4's, not PX4's.
+#: so it would test a harsher estimator than PX4's, not PX4's.  EKF2's pitch against the
+#: truth (three flights): off by -1.6 to +0.4 degrees on average (boot to boot), around
+#: that by 0.46-0.82 degrees std correlated over 8-11 s: ``ahrs_pitch_wander_deg``.  That
+#: wander alone moves the simulated vehicle 0.02-0.04 m (x std in the hold) where SIH's moved
+#: 0.15-0.37 m: EKF2's velocity follows its own tilt error until GPS corrects it, which
+#: hides the force from the bridge's estimate longer than here (docs/px4.md).
 SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'drag': 1.0, 'vertical_drag': 1.0, 'quadratic_drag': 0.0,
                 'drag_through_rotors': False, 'ground_zone': 0.0,
                 'ahrs_pitch_bias_deg': -1.5, 'ahrs_roll_bias_deg': 0.3,
+                'ahrs_pitch_wander_deg': 0.6, 'ahrs_wander_tc': 10.0,
                 'velocity_noise': 0.09, 'horizontal_velocity_noise': 0.25,
                 'velocity_noise_tc': 3.5, 'position_noise': 0.005,
                 'horizontal_position_error': 0.0, 'position_error_tc': 4.0,

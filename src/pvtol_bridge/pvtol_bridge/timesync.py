@@ -46,7 +46,13 @@ Rules:
   slope fell to 3 % and the line, placed at the window's oldest minimum, stamped every
   sample 0.38 s too old: the controller stopped on stale input).  So the line is
   placed at the lowest minimum of the last ``anchor`` seconds only; a slope that lags
-  a change costs at most its error times ``anchor``.
+  a change costs at most its error times ``anchor``;
+- and a rate that wanders: on a loaded machine PX4 SITL's ran at 0.87-0.99 of real time,
+  changing every second or two (measured 2026-12-18), and the slope never caught up:
+  stamps up to 0.2 s too old, and flights stopped on stale input a second after
+  arming.  So the line never stands more than ``LAG`` (50 ms) below the plain smallest
+  delay of the last ``RECENT`` samples, which is too old by at most their span (0.4 s
+  at 50 Hz) times the rate difference, whatever the slope.
 
 Pure: times in, times out; the caller's clock is the reference (monotonic).
 """
@@ -56,6 +62,8 @@ import math
 
 
 MIN_BUCKETS = 4           #: bucket minima needed before the rate difference is fitted
+RECENT = 20               #: the newest samples whose plain minimum bounds the line's lag
+LAG = 0.05                #: [s] how far the line may lag that minimum
 
 
 class BootClock:
@@ -78,6 +86,7 @@ class BootClock:
         self.reboots = 0
         self._last_boot = None
         self._buckets = deque()       #: [start, arrival, smallest arrival - boot] per bucket
+        self._recent = deque(maxlen=RECENT)   #: the newest samples' arrival - boot
         self._at = None               #: the arrival ``offset`` is for
 
     def reset(self):
@@ -86,6 +95,7 @@ class BootClock:
         self.skew = 0.0
         self._last_boot = None
         self._buckets.clear()
+        self._recent.clear()
 
     def stamp(self, arrival, boot_ms):
         """
@@ -112,8 +122,13 @@ class BootClock:
             while buckets[0][0] < arrival - self.window:
                 buckets.popleft()
             self.skew = self._slope()
-        self.offset = min(d + self.skew * (arrival - a) for start, a, d in buckets
-                          if start >= arrival - self.anchor or start == buckets[-1][0])
+        line = min(d + self.skew * (arrival - a) for start, a, d in buckets
+                   if start >= arrival - self.anchor or start == buckets[-1][0])
+        # the plain minimum of the last RECENT samples is at most their span times the
+        # rate difference too old, whatever the slope: the line never stays more than
+        # LAG below it (within LAG the line rules, smooth from sample to sample)
+        self._recent.append(delay)
+        self.offset = max(line, min(self._recent) - LAG)
         self._at = arrival
         taken = boot + self.offset                  # the line at the arrival, then at
         taken -= self.skew * (arrival - taken)      # the moment the sample was taken
@@ -148,3 +163,4 @@ class BootClock:
         self.offset = None
         self.skew = 0.0
         self._buckets.clear()
+        self._recent.clear()

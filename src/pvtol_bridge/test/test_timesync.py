@@ -94,3 +94,21 @@ def test_it_follows_a_clock_whose_rate_changes():
     late = [stamp - taken for taken, _, stamp in after if taken > 20.0]
     assert max(abs(e) for e in late) < 0.003
     assert all(stamp <= arrival for _, arrival, stamp in slow + after)
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_a_lockstep_clock_whose_rate_wanders_never_looks_stale(seed):
+    # PX4 SITL on a loaded machine (measured 2026-12-18 in 2 s pieces: 0.87-0.99 of real
+    # time, changing from one piece to the next), and a drop to 0.8 as it arms: every
+    # stamp must stay well inside the controller's 0.25 s input timeout
+    rng = random.Random(seed)
+    clock, t, boot, samples = BootClock(), 0.0, 0.0, []
+    for piece in range(30):                                     # 60 s
+        rate = 0.8 if piece == 10 else rng.uniform(0.87, 0.99)
+        part = stream(clock, t, 100, boot0=boot, drift=rate - 1.0, seed=seed * 100 + piece)
+        samples += part
+        t, boot = t + 2.0, boot + 2.0 * rate
+    errors = [stamp - taken for taken, _, stamp in samples[250:]]
+    assert min(errors) > -0.15 and max(errors) < 0.1
+    assert all(stamp <= arrival for _, arrival, stamp in samples)
+    assert clock.reboots == 0

@@ -421,3 +421,31 @@ def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
     header = (tmp_path / 'm.csv').read_text().splitlines()[0]
     assert header.startswith('t,x,z') and header.endswith(
         'throttle_pwm,pitch_pwm,roll_pwm,hover,attitude_pitch,wind_along,wind_across,driving,mode')
+
+
+def test_a_flight_the_bridge_stops_keeps_its_rows_until_then(tmp_path, monkeypatch, capsys):
+    from pvtol_bridge.flight import HandshakeError
+    from pvtol_sim import __main__ as cli
+    from pvtol_sim import ardupilot
+
+    def pilot(t, vehicle, now):          # the pilot's LOITER at 8 s ends the bridge's control
+        if t >= 8.0:
+            vehicle.firmware.set_mode(ardupilot.LOITER, 'RC')
+
+    with pytest.raises(HandshakeError, match='stopped driving at t = 8.0') as stopped:
+        simulate_mavlink(from_the_ground(), 30.0, realtime=False, pilot=pilot)
+    rows = stopped.value.rows
+    assert 7.9 <= rows['t'][-1] <= 8.1 and max(rows['z']) > 0.3 and len(rows['t']) > 700
+    # the command line writes them to its csv and says where, then fails
+    import pvtol_sim.mavlink_runner as runner
+    monkeypatch.setattr(runner, 'simulate_mavlink',
+                        lambda *a, **k: simulate_mavlink(*a, **{**k, 'realtime': False,
+                                                                'pilot': pilot}))
+    out = tmp_path / 'stopped.csv'
+    assert cli.main(['--backend', 'mavlink', '--duration', '30', '--no-plot', '--setpoint',
+                     '0', '1.5', '--csv', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert 'stopped driving at t = 8.0' in err and f'the flight until then: {out}' in err
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith('t,x,z') and 700 < len(lines) < 900
+    assert 7.9 <= float(lines[-1].split(',')[0]) <= 8.1

@@ -138,7 +138,8 @@ def _fly(name, tmp_path, mode='stabilize', **changes):
         # PX4 in lockstep with SIH on a loaded 2-core machine: its telemetry stopped for
         # over 0.25 s once in about five flights and the controller stopped, as it must;
         # that is the machine, not the bridge: fly once more, saying so
-        print(f'  {name}: {done.stderr.strip().splitlines()[-1]}; flown again')
+        said = [line for line in done.stderr.splitlines() if line.startswith('error:')]
+        print(f'  {name}: {said[-1] if said else done.stderr.strip()[-200:]}; flown again')
         done, log = _beside_px4(both, tmp_path)
     assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], log[-2000:])
     summary = json.loads(done.stdout.strip().splitlines()[-1])

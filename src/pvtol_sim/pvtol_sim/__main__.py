@@ -50,7 +50,8 @@ def build_parser():
     parser.add_argument('--pitch0-deg', type=float, default=None,
                         help='initial pitch in degrees (default: from the config)')
     parser.add_argument('--csv', default=os.path.join('out', 'pvtol.csv'),
-                        help='CSV path (default: out/pvtol.csv); empty to skip')
+                        help='CSV path (default: out/pvtol.csv); empty to skip; a MAVLink '
+                        'flight the bridge stopped is written up to where it stopped')
     parser.add_argument('--plot', default=os.path.join('out', 'pvtol.png'),
                         help='figure path (default: out/pvtol.png)')
     parser.add_argument('--no-plot', action='store_true', help='do not draw the figure')
@@ -194,6 +195,11 @@ def main(argv=None):
             rows = simulate(scenario, args.duration)
     except (ParamError, FileNotFoundError) as error:
         print(f'error: {error}', file=sys.stderr)
+        flown = getattr(error, 'rows', None)
+        if flown and args.csv:
+            from pvtol_sim.mavlink_runner import MAVLINK_COLUMNS
+            write_csv(args.csv, flown, MAVLINK_COLUMNS)
+            print(f'the flight until then: {args.csv}', file=sys.stderr)
         return 2
     if args.csv:
         write_csv(args.csv, rows, columns)

@@ -201,8 +201,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                         log(f'the pilot took over at t = {t:.2f} s: {bridge.failsafe}')
                     taken_over = t
                     continue
-                raise HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
-                                     f'{bridge.failsafe}')
+                stopped = HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
+                                         f'{bridge.failsafe}')
+                stopped.rows = rows         # the flight until then, for the csv
+                raise stopped
         flight.land()
     finally:
         bridge.shutdown(clock.now())
@@ -240,7 +242,7 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
 
     The bridge section comes from ``bridge_path`` (default ``path``), the vehicle
     simulator's from ``path``; errors become ParamError so the command line reports
-    them.
+    them, with the rows flown until the bridge stopped driving (``rows``, else None).
     """
     from pvtol_bridge.link import LinkError
     from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE
@@ -259,7 +261,9 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       flight_mode=flight_mode, log=log, engage=engage,
                                       from_rest=from_rest)
     except (HandshakeError, LinkError) as error:
-        raise ParamError(f'mavlink backend: {error}') from None
+        failure = ParamError(f'mavlink backend: {error}')
+        failure.rows = getattr(error, 'rows', None)
+        raise failure from None
     return rows
 
 

@@ -432,10 +432,12 @@ def test_a_flight_the_bridge_stops_keeps_its_rows_until_then(tmp_path, monkeypat
         if t >= 8.0:
             vehicle.firmware.set_mode(ardupilot.LOITER, 'RC')
 
-    with pytest.raises(HandshakeError, match='stopped driving at t = 8.0') as stopped:
+    with pytest.raises(HandshakeError, match='stopped driving at t = ') as stopped:
         simulate_mavlink(from_the_ground(), 30.0, realtime=False, pilot=pilot)
+    at = float(str(stopped.value).split('t = ')[1].split(' s')[0])   # the next heartbeat
     rows = stopped.value.rows
-    assert 7.9 <= rows['t'][-1] <= 8.1 and max(rows['z']) > 0.3 and len(rows['t']) > 700
+    assert 8.0 <= at <= 9.1 and rows['t'][-1] == pytest.approx(at)
+    assert max(rows['z']) > 0.3 and len(rows['t']) > 150            # 20 rows a second
     # the command line writes them to its csv and says where, then fails
     import pvtol_sim.mavlink_runner as runner
     monkeypatch.setattr(runner, 'simulate_mavlink',
@@ -445,7 +447,8 @@ def test_a_flight_the_bridge_stops_keeps_its_rows_until_then(tmp_path, monkeypat
     assert cli.main(['--backend', 'mavlink', '--duration', '30', '--no-plot', '--setpoint',
                      '0', '1.5', '--csv', str(out)]) == 2
     err = capsys.readouterr().err
-    assert 'stopped driving at t = 8.0' in err and f'the flight until then: {out}' in err
+    assert f'stopped driving at t = {at:.2f} s' in err
+    assert f'the flight until then: {out}' in err
     lines = out.read_text().splitlines()
-    assert lines[0].startswith('t,x,z') and 700 < len(lines) < 900
-    assert 7.9 <= float(lines[-1].split(',')[0]) <= 8.1
+    assert lines[0].startswith('t,x,z') and len(lines) == len(rows['t']) + 1
+    assert float(lines[-1].split(',')[0]) == pytest.approx(at)

@@ -91,7 +91,8 @@ class Body:
 
     ``config`` carries the vehicle parameters of the airframe (drag, vertical_drag,
     quadratic_drag, drag_through_rotors, wind_*, yaw, ground_zone, ground_spring, ground_damping,
-    cross_disturbance, cross_gust, ahrs_pitch_bias_deg, ahrs_roll_bias_deg);
+    cross_disturbance, cross_gust, ahrs_pitch_bias_deg, ahrs_roll_bias_deg,
+    ahrs_pitch_wander_deg, ahrs_wander_tc);
     ``sim_config`` the plant's (``pvtol_sim.plant.SimConfig``); ``rng`` the seeded random
     stream of the gust and the turbulence (the vehicle's telemetry noise draws from the
     same stream, so a run repeats exactly).

@@ -85,6 +85,17 @@ class Airframe:
                    thrust_tau=values['thrust_tau'], hte_valid_after=values['hte_valid_after'])
 
 
+def markov_step(value, h, tc, std, draw):
+    """
+    Return a first-order Gauss-Markov process ``h`` s after ``value``.
+
+    Its standard deviation ``std``, its correlation time ``tc`` [s]; ``draw(s)`` gives a
+    normal draw of standard deviation s (the caller's seeded stream).
+    """
+    decay = math.exp(-max(h, 0.0) / tc)
+    return value * decay + draw(std * math.sqrt(1.0 - decay * decay))
+
+
 class Body:
     """
     The vehicle in the world, stepped by the caller with the motors' thrust and torques.
@@ -126,9 +137,8 @@ class Body:
         if self._wander is None:
             self._wander = self._rng.gauss(0.0, std)
             return
-        decay = math.exp(-h / self.config.ahrs_wander_tc)
-        self._wander = (self._wander * decay
-                        + self._rng.gauss(0.0, std * math.sqrt(1.0 - decay * decay)))
+        self._wander = markov_step(self._wander, h, self.config.ahrs_wander_tc, std,
+                                   lambda s: self._rng.gauss(0.0, s))
 
     def rates(self):
         """Return the body (roll, pitch) rates [rad/s, FRD]."""

@@ -88,7 +88,7 @@ from pvtol_control.nodes.configfiles import find_config
 from pvtol_control.nodes.paramspec import build, defaults, load_params_file, ParamError, ParamSpec
 from pvtol_control.nodes.paramspec import validate
 from pvtol_sim import ardupilot, px4
-from pvtol_sim.airframe import Airframe, Body
+from pvtol_sim.airframe import Airframe, Body, markov_step
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
 
@@ -517,9 +517,8 @@ class Vehicle:
         if tc <= 0.0 or last is None:
             self._vnoise = [self._noise(std) for std in stds]
             return self._vnoise
-        decay = math.exp(-max(now - last, 0.0) / tc)
-        grow = math.sqrt(1.0 - decay * decay)
-        self._vnoise = [n * decay + self._noise(std * grow) for n, std in zip(self._vnoise, stds)]
+        self._vnoise = [markov_step(n, now - last, tc, std, self._noise)
+                        for n, std in zip(self._vnoise, stds)]
         return self._vnoise
 
     def estimate_error(self):
@@ -535,9 +534,9 @@ class Vehicle:
         if last is None:
             self._perror = [self._noise(cfg.horizontal_position_error) for _ in range(2)]
         else:
-            decay = math.exp(-max(now - last, 0.0) / cfg.position_error_tc)
-            step = cfg.horizontal_position_error * math.sqrt(1.0 - decay * decay)
-            self._perror = [e * decay + self._noise(step) for e in self._perror]
+            self._perror = [markov_step(e, now - last, cfg.position_error_tc,
+                                        cfg.horizontal_position_error, self._noise)
+                            for e in self._perror]
         return tuple(self._perror)
 
     def _send_due(self, now):

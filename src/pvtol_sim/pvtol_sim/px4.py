@@ -123,7 +123,7 @@ TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 #: truth (three flights): off by -1.6 to +0.4 degrees on average (boot to boot), around
 #: that by 0.46-0.82 degrees std correlated over 8-11 s: ``ahrs_pitch_wander_deg``.  That
 #: wander alone moves the simulated vehicle 0.02-0.04 m (x std in the hold) where SIH's moved
-#: 0.15-0.37 m: EKF2's velocity follows its own tilt error until GPS corrects it, which
+#: 0.15-0.28 m: EKF2's velocity follows its own tilt error until GPS corrects it, which
 #: hides the force from the bridge's estimate longer than here (docs/px4.md).
 SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'drag': 1.0, 'vertical_drag': 1.0, 'quadratic_drag': 0.0,

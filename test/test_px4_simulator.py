@@ -28,11 +28,11 @@ second link (the bridge stops at once and asks for no mode).
 """
 
 import dataclasses
-import importlib.util
 import math
 import os
 import pathlib
 import struct
+import sys
 
 from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.link import MavlinkLink
@@ -54,16 +54,8 @@ STEP = (65.0, 1.0, 1.5)
 G = 9.80665
 
 
-def _sibling(name):
-    """Import a module beside this file (the tests run with --import-mode=importlib)."""
-    spec = importlib.util.spec_from_file_location(
-        f'pvtol_test_{name}', pathlib.Path(__file__).with_name(f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-_loopback = _sibling('test_mavlink_loopback')
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import test_mavlink_loopback as _loopback  # noqa: E402 (beside this file)
 
 
 def scenario():

@@ -40,11 +40,9 @@ never asking for a mode.  About 2 minutes a flight.
 """
 
 import csv
-import importlib.util
 import json
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 
@@ -56,15 +54,9 @@ BUILD = os.environ.get('PVTOL_PX4_SITL', '')
 HERE = Path(__file__).resolve().parent
 
 
-def _sibling(name):
-    """Import a module beside this file (the tests run with --import-mode=importlib)."""
-    spec = importlib.util.spec_from_file_location(f'pvtol_test_{name}', HERE / f'{name}.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-_truth = _sibling('px4_truth')
+sys.path.insert(0, str(HERE))
+import px4_truth as _truth  # noqa: E402, I100 (beside this file)
+import rigs  # noqa: E402
 
 
 def _skip_reason():
@@ -74,14 +66,7 @@ def _skip_reason():
                 'see docs/px4.md)')
     if not os.access(Path(BUILD) / 'bin' / 'px4', os.X_OK) or not (Path(BUILD) / 'etc').is_dir():
         return f'PVTOL_PX4_SITL={BUILD} has no executable bin/px4 and etc/'
-    if shutil.which('unshare') is None or shutil.which('ip') is None:
-        return 'unshare and ip (util-linux, iproute2) are needed for a private namespace'
-    probe = subprocess.run(['unshare', '-n', 'true'], capture_output=True)
-    if probe.returncode != 0:
-        return ('cannot make a private network namespace here (unshare -n: '
-                f'{probe.stderr.decode().strip() or probe.returncode}); PX4 binds every '
-                'interface, so it is not started outside one')
-    return ''
+    return rigs.namespace_refusal('PX4')
 
 
 pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 'ok'),

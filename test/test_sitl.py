@@ -41,7 +41,6 @@ import json
 import math
 import os
 from pathlib import Path
-import shutil
 import subprocess
 import sys
 
@@ -49,6 +48,9 @@ from pvtol_control.nodes.configfiles import find_config
 from pvtol_sim.figures import BOUNDS, failures, flight_figures, GUST_BOUNDS
 from pvtol_sim.figures import TURBULENCE_BOUNDS, WIND_BOUNDS, wind_figures
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import rigs  # noqa: E402 (beside this file)
 
 BINARY = os.environ.get('PVTOL_ARDUPILOT_SITL', '')
 
@@ -75,14 +77,7 @@ def _skip_reason():
     if _parm() is None:
         return ('no copter.parm beside the SITL build: set PVTOL_ARDUPILOT_SITL_PARM to the '
                 "ArduPilot tree's Tools/autotest/default_params/copter.parm")
-    if shutil.which('unshare') is None or shutil.which('ip') is None:
-        return 'unshare and ip (util-linux, iproute2) are needed for a private namespace'
-    probe = subprocess.run(['unshare', '-n', 'true'], capture_output=True)
-    if probe.returncode != 0:
-        return ('cannot make a private network namespace here (unshare -n: '
-                f'{probe.stderr.decode().strip() or probe.returncode}); SITL binds every '
-                'interface, so it is not started outside one')
-    return ''
+    return rigs.namespace_refusal('SITL')
 
 
 pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 'ok'),

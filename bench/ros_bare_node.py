@@ -19,6 +19,10 @@ The same subscriptions (pose, imu, setpoint with the same QoS), the same timers 
 at ``rate_hz`` and the 1 Hz diagnostics) and the same executor; each tick publishes an
 empty AccelStamped stamped with the tick time on ``bare_cmd_accel``.  What it costs is
 what rclpy costs; the controller's figure above it is ours.
+
+With ``--telemetry-hz`` it is instead the bridge's baseline: a plain rclpy publisher of
+an Imu and a PoseStamped (``bare_imu``, ``bare_pose``) at that rate from a timer, each
+stamped as it is published, so their age at a subscriber is what ROS alone adds.
 """
 
 import argparse
@@ -56,14 +60,33 @@ class BareNode(Node):
         self.pub.publish(msg)
 
 
+class BareTelemetry(Node):
+    """Publishes an Imu, then a PoseStamped, each stamped at its publish, at a rate."""
+
+    def __init__(self, rate_hz):
+        super().__init__('pvtol_bare_telemetry')
+        self.imu_pub = self.create_publisher(Imu, 'bare_imu', 10)
+        self.pose_pub = self.create_publisher(PoseStamped, 'bare_pose', 10)
+        self.imu, self.pose = Imu(), PoseStamped()
+        self.create_timer(1.0 / rate_hz, self._tick)
+
+    def _tick(self):
+        for msg, pub in ((self.imu, self.imu_pub), (self.pose, self.pose_pub)):
+            msg.header.stamp = self.get_clock().now().to_msg()
+            pub.publish(msg)
+
+
 def main(args=None):
     """Run the bare node (``--rate-hz``, ROS arguments such as ``-r __ns:=/bench``)."""
     argv = rclpy.utilities.remove_ros_args(sys.argv if args is None else args)
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--rate-hz', type=float, default=20.0, help='tick rate [Hz]')
+    parser.add_argument('--telemetry-hz', type=float, default=None,
+                        help='be the telemetry baseline instead, publishing at this rate [Hz]')
     options = parser.parse_args(argv[1:])
     rclpy.init(args=args)
-    node = BareNode(options.rate_hz)
+    node = (BareNode(options.rate_hz) if options.telemetry_hz is None
+            else BareTelemetry(options.telemetry_hz))
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

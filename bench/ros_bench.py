@@ -27,7 +27,9 @@ measures, over ``--seconds`` (60):
 - tick to receipt: from a command's stamp (its tick) to its arrival at this probe;
 - with the mavlink backend, the bridge's telemetry at this probe (a plain rclpy
   subscriber): each pose and imu sample's age when it arrives (arrival less its header
-  stamp) p50 and p99, and the spread (std) of their inter-arrival times.
+  stamp) p50 and p99, and the spread (std) of their inter-arrival times; beside them the
+  same figures of a bare rclpy publisher of the same messages at the same rate, stamped
+  as it publishes (``ros_bare_node.py --telemetry-hz``): what ROS and this probe add.
 
 ``--backend both`` (the default, ``make bench-ros``) measures the sim backend, then the
 mavlink one, each with a bare node of its own run.  Prints a line per figure with the
@@ -128,6 +130,13 @@ def ratio(value, baseline):
     return value / baseline if baseline else float('inf')
 
 
+def telemetry_rate_hz():
+    """Return the bridge's default ATTITUDE rate [Hz] (LOCAL_POSITION_NED's is the same)."""
+    from pvtol_bridge.params import BRIDGE_PARAMS
+    from pvtol_control.nodes.paramspec import defaults
+    return defaults(BRIDGE_PARAMS)['attitude_rate_hz']
+
+
 def ros_env():
     """Import test/ros_env.py: why ROS is unavailable, a private MAVLink file, spinning."""
     sys.path.insert(0, str(HERE.parent / 'test'))
@@ -193,10 +202,18 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
         [sys.executable, str(HERE / 'ros_bare_node.py'), '--rate-hz', str(rate_hz),
          '--ros-args', '-r', '__node:=pvtol_bare', '-r', f'__ns:=/{namespace}'],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    baselines = [bare]
+    if backend == 'mavlink':
+        baselines.append(subprocess.Popen(
+            [sys.executable, str(HERE / 'ros_bare_node.py'), '--telemetry-hz',
+             str(telemetry_rate_hz()), '--ros-args', '-r', '__node:=pvtol_bare_telemetry',
+             '-r', f'__ns:=/{namespace}'],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True))
     rclpy.init()
     node = rclpy.create_node('pvtol_bench_probe')
     received = {'cmd_accel': [], 'bare_cmd_accel': []}
-    telemetry = {'pose': [], 'imu': []}
+    telemetry = {'pose': [], 'imu': [], 'bare_pose': [], 'bare_imu': []}
     recording = [False]
 
     def recorder(into, stamp_first=True):
@@ -213,7 +230,8 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
         node.create_subscription(AccelStamped, f'/{namespace}/{name}', recorder(received[name]),
                                  qos)
     if backend == 'mavlink':
-        for name, kind in (('pose', PoseStamped), ('imu', Imu)):
+        for name, kind in (('pose', PoseStamped), ('imu', Imu), ('bare_pose', PoseStamped),
+                           ('bare_imu', Imu)):
             node.create_subscription(kind, f'/{namespace}/{name}',
                                      recorder(telemetry[name], False), qos)
     try:
@@ -243,12 +261,12 @@ def measure(namespace, seconds, warmup, rate_hz, backend='sim'):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        for process in (launch, bare):
+        for process in [launch] + baselines:
             try:
                 os.killpg(process.pid, signal.SIGINT)
             except ProcessLookupError:
                 pass
-        for process in (launch, bare):
+        for process in [launch] + baselines:
             try:
                 process.wait(timeout=15)
             except subprocess.TimeoutExpired:
@@ -315,13 +333,19 @@ def report(figures):
     print(f'rate controller {figures["ros_controller_rate_hz"]:.3f} Hz, '
           f'bare {figures["ros_bare_rate_hz"]:.3f} Hz')
     for name in ('pose', 'imu'):
-        key = f'ros_telemetry_{name}'
+        key, base = f'ros_telemetry_{name}', f'ros_telemetry_bare_{name}'
         if f'{key}_rate_hz' in figures:
             p99 = figures[f'{key}_age_p99_ms']
             print(f'telemetry {name:4s} at a subscriber: {figures[f"{key}_rate_hz"]:.1f} Hz, '
                   f'age p50 {figures[f"{key}_age_p50_ms"]:.2f} ms p99 {p99:.2f} ms '
                   f'{verdict(p99, MS_BOUNDS["age_p99_ms"])}, inter-arrival std '
                   f'{figures[f"{key}_interarrival_std_ms"]:.2f} ms')
+            print(f'  bare publisher {name:4s}: {figures[f"{base}_rate_hz"]:.1f} Hz, '
+                  f'age p50 {figures[f"{base}_age_p50_ms"]:.2f} ms p99 '
+                  f'{figures[f"{base}_age_p99_ms"]:.2f} ms, inter-arrival std '
+                  f'{figures[f"{base}_interarrival_std_ms"]:.2f} ms; the bridge adds p50 '
+                  f'{figures[f"{key}_age_p50_ms"] - figures[f"{base}_age_p50_ms"]:+.2f} ms, '
+                  f'p99 {p99 - figures[f"{base}_age_p99_ms"]:+.2f} ms')
 
 
 def main(argv=None):

@@ -70,6 +70,27 @@ def test_verdicts_name_the_broken_bound():
     assert 'no bound' in ros_bench.verdict(3.0, None)
 
 
+def test_the_report_sets_the_bridges_telemetry_beside_the_bare_publishers(capsys):
+    figures = {'ros_cpu_bare_pct': 15.0, 'ros_cpu_controller_pct': 3.0,
+               'ros_controller_rate_hz': 20.0, 'ros_bare_rate_hz': 20.0}
+    for key in ('controller', 'bare'):
+        for what in ('period_dev_p50_ms', 'period_dev_p99_ms', 'period_dev_max_ms',
+                     'tick_to_receipt_p50_ms', 'tick_to_receipt_p99_ms'):
+            figures[f'ros_{key}_{what}'] = 1.0
+    for name, p50, p99 in (('pose', 3.5, 7.0), ('bare_pose', 2.0, 4.0), ('imu', 2.5, 6.0),
+                           ('bare_imu', 1.5, 3.5)):
+        figures.update({f'ros_telemetry_{name}_rate_hz': 50.0,
+                        f'ros_telemetry_{name}_age_p50_ms': p50,
+                        f'ros_telemetry_{name}_age_p99_ms': p99,
+                        f'ros_telemetry_{name}_interarrival_std_ms': 2.0})
+    ros_bench.report(figures)
+    out = capsys.readouterr().out
+    assert 'age p50 3.50 ms p99 7.00 ms (bound 5.00: BROKEN)' in out
+    assert 'bare publisher pose: 50.0 Hz, age p50 2.00 ms p99 4.00 ms' in out
+    assert 'the bridge adds p50 +1.50 ms, p99 +3.00 ms' in out
+    assert 'the bridge adds p50 +1.00 ms, p99 +2.50 ms' in out          # imu
+
+
 def test_percentile_is_nearest_rank():
     values = list(range(1, 101))
     assert ros_bench.percentile(values, 50) == 50

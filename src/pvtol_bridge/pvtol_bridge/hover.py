@@ -50,8 +50,15 @@ Rules:
 - started in the air (a safety pilot flew the vehicle up and the bridge is enabled
   there), the filter starts at once from the seed and the motion the pilot left (a
   climb, a sink) is stopped the same way before u1 is passed on;
-- frozen (vz still tracked, b kept) within ``ground_band`` of the ground, when the
-  command is saturated, or beyond ``freeze_tilt``;
+- frozen (vz still tracked, b kept) when the command is saturated or beyond
+  ``freeze_tilt``; within ``ground_band`` of the ground it may only rise, for at most
+  ``reland_time``: the ground holds a vehicle up (which the filter would take for a
+  lower hover), but a vehicle that sinks there is short of thrust, and the filter is the
+  altitude law's only integral action (0.3 % of hover is a metre of z).  PX4 SIH: the
+  search lifted off 7.5 % above hover, the filter undershot to 2.5 % below it in the
+  first second (EKF2's height lags SIH's by 0.1-0.15 m at lift-off), recovered while
+  the vehicle sank, and froze 0.5-0.7 % low as it entered the band, so the vehicle
+  settled back down: twice in five flights, two or three take-offs and 25 s;
 - back on the ground (after a start there: within ``ground_band`` of it for
   ``reland_time``), the vehicle did not fly on the estimate: the take-off search runs
   again from it (PX4 SIH: with its velocity off by 0.09 m/s rms, an estimate learnt in
@@ -138,6 +145,7 @@ class HoverEstimator:
         self.outliers = 0
         self.relandings = 0          #: times the search ran again (back on the ground)
         self._low_since = None
+        self._band_b = None          #: b when the vehicle entered the ground band
 
     # ----------------------------------------------------------------- state
 
@@ -296,16 +304,22 @@ class HoverEstimator:
         self._t = now
         k = self._command_at(now - self.config.thrust_delay)
         self.frozen = self._freeze_reason(z, tilt, k)
-        self._predict(dt, k if k is not None else self.hover(now))
-        self._correct(vz, learn=not self.frozen)
-        self.samples += 1
-        if self.frozen == 'near the ground' and not self.arresting:
-            if self._low_since is None:
-                self._low_since = now
-            elif now - self._low_since >= self.config.reland_time:
-                self._search_again(now)
-        else:
+        in_band = self.frozen == 'near the ground'
+        counting = in_band and not self.arresting
+        if not counting:
             self._low_since = None
+        elif self._low_since is None:
+            self._low_since = now
+        landed = counting and now - self._low_since >= self.config.reland_time
+        if not in_band:
+            self._band_b = None
+        elif self._band_b is None:
+            self._band_b = self._x[1]       # the estimate may rise from here, not fall
+        self._predict(dt, k if k is not None else self.hover(now))
+        self._correct(vz, learn=not self.frozen, rise_only=in_band and not landed)
+        self.samples += 1
+        if landed:
+            self._search_again(now)
 
     def _search_again(self, now):
         """Back on the ground: run the take-off search again from the estimate."""
@@ -340,10 +354,20 @@ class HoverEstimator:
                                           GRAVITY * k * dt, -GRAVITY * dt,
                                           cfg.accel_noise ** 2 * dt, (cfg.drift * b) ** 2 * dt)
 
-    def _correct(self, vz_measured, learn):
+    def _correct(self, vz_measured, learn, rise_only=False):
+        """
+        Correct with a measured vz.
+
+        ``rise_only``: learn, but never below the estimate at the band's entry (b never
+        above it): the ground may be what holds the vehicle up.  The bound, not a choice
+        of which innovations to learn from, so that noise does not ratchet it up.
+        """
         cfg = self.config
         self._x, self._p, outlier = kalman.correct(self._x, self._p, vz_measured,
-                                                   cfg.velocity_noise ** 2, cfg.gate, learn)
+                                                   cfg.velocity_noise ** 2, cfg.gate,
+                                                   learn or rise_only)
+        if rise_only and self._band_b is not None:
+            self._x[1] = min(self._x[1], self._band_b)
         self.outliers += outlier
         b_low, b_high = 1.0 / self.high, 1.0 / self.low
         self._x[1] = min(max(self._x[1], b_low), b_high)

@@ -129,17 +129,20 @@ def test_from_the_ground_the_search_lifts_off_gently_and_hands_over(seed):
 
 
 def test_back_on_the_ground_the_take_off_search_runs_again():
-    # lift-off was judged on a noisy velocity, the estimate is 5 % low: it sets the
-    # vehicle back down, where the filter is frozen; after reland_time it searches again
+    # lift-off was judged on a noisy velocity, the estimate is 5 % low and the vehicle
+    # sits on the ground asking for hover (u1 = 1): nothing there says the estimate is
+    # wrong, so it is kept; after reland_time the take-off search runs again
     true = 0.361
     est = HoverEstimator(HoverConfig(), true)
     plant = Vertical(true)
     est.start(0.0, true, True, 0.0, 0.0)
     est.airborne = True
     est._begin_filter(0.95 * true, 0.0)
-    trace = fly(est, plant, 1.9, altitude_hold(1.5))
+    trace = fly(est, plant, 1.9)
     assert max(z for _, _, z, _ in trace) == 0.0 and est.phase == 'air'
-    assert est.hover(1.9) == pytest.approx(0.95 * true)     # frozen, not learning
+    # learning, but bounded below by its value at the band's entry: the velocity noise
+    # moves it a little, the ground cannot pull it down
+    assert 0.95 * true <= est.hover(1.9) < 0.96 * true
     trace = fly(est, plant, 4.1, altitude_hold(1.5), t0=1.9)
     assert est.relandings == 1
     # from the estimate at search_rate (4 % of the seed a second): past the 5 % in 1.3 s
@@ -151,21 +154,63 @@ def test_back_on_the_ground_the_take_off_search_runs_again():
     assert abs(plant.z - 1.5) < 0.1
 
 
+def test_near_the_ground_a_thrust_deficit_still_raises_the_estimate():
+    """
+    PX4 SIH: the vehicle sank into the ground band 0.5-0.7 % short and settled there.
+
+    The paper's law asks 0.6 % above hover at 1.5 m below its setpoint, so only the
+    estimate can lift it out: frozen in the band, it sits down until the search runs
+    again; taught by the sink (the ground cannot cause one), it is up again at once.
+    """
+    true = 0.491
+    results = {}
+    for rise in (False, True):
+        # config/mavlink_px4_sih.yaml's settings; PX4's vz is noisy
+        est = HoverEstimator(HoverConfig(drift=0.01, search_start=0.9, search_rate=0.05),
+                             true)
+        plant = Vertical(true, z=0.2, vz=-0.05, noise=0.05)
+        est.start(0.0, true, True, 0.0, 0.0)
+        est.airborne = True
+        est._begin_filter(0.993 * true, -0.05)
+        if not rise:                    # the rule before: frozen in the band
+            est._correct = (lambda correct: lambda vz, learn, rise_only=False: correct(
+                vz, learn))(est._correct)
+        trace = fly(est, plant, 30.0, altitude_hold(1.5))
+        down = 0.025 * sum(1 for _, _, z, _ in trace if z < 0.01)      # [s] on the ground
+        results[rise] = (down, est.relandings, plant.z, est.hover(30.0))
+    (down_before, relandings_before, _, _), (down, relandings, z, hover) = (
+        results[False], results[True])
+    assert down_before > 1.0 and relandings_before >= 1     # it sat, then searched
+    assert down < 0.3 and relandings == 0                   # a touch, and up again
+    assert z > 0.5 and hover == pytest.approx(true, rel=0.006)
+
+
 def test_frozen_near_the_ground_tilted_or_saturated():
     est = HoverEstimator(HoverConfig(), 0.4)
     est.start(0.0, 0.4, True, 0.0, 0.0)
     est.phase, est.airborne = 'air', True
     est._begin_filter(0.4, 0.0)
-    for reason, z, tilt, k in (('near the ground', 0.05, 0.0, 0.4),
-                               ('tilted', 1.0, math.radians(40.0), 0.4),
-                               ('throttle saturated', 1.0, 0.0, 0.97)):
+    # near the ground a climb beyond the command (a lower hover, if it learned) teaches
+    # nothing: the ground may be what holds the vehicle up; tilted or saturated, a strong
+    # climb deficit teaches nothing either
+    for reason, z, vz, tilt, k in (('near the ground', 0.05, 0.5, 0.0, 0.4),
+                                   ('tilted', 1.0, -0.5, math.radians(40.0), 0.4),
+                                   ('throttle saturated', 1.0, -0.5, 0.0, 0.97)):
         before = est.hover(0.0)
         for i in range(40):
             t = est._t + 0.025
             est.command(t - 0.06, k)
-            est.measure(t, z, -0.5, tilt)      # a strong climb deficit, if it learned
+            est.measure(t, z, vz, tilt)
         assert est.frozen == reason
         assert est.hover(0.0) == before
+    # near the ground a sink is a thrust deficit: the estimate rises, for reland_time
+    est._begin_filter(0.4, 0.0)
+    start = est._t
+    while est._t < start + 1.0:
+        t = est._t + 0.025
+        est.command(t - 0.06, 0.4)
+        est.measure(t, 0.05, -0.2, 0.0)
+    assert est.frozen == 'near the ground' and est.hover(0.0) > 1.01 * 0.4
 
 
 def test_an_estimator_jump_is_an_outlier_not_a_lesson():

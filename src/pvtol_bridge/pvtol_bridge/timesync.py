@@ -51,8 +51,14 @@ Rules:
   changing every second or two (measured 2026-12-18), and the slope never caught up:
   stamps up to 0.2 s too old, and flights stopped on stale input a second after
   arming.  So the line never stands more than ``LAG`` (50 ms) below the plain smallest
-  delay of the last ``RECENT`` samples, which is too old by at most their span (0.4 s
-  at 50 Hz) times the rate difference, whatever the slope.
+  delay of the samples of the last ``RECENT`` seconds of the autopilot's time, which is
+  too old by at most that span (on our clock) times the rate difference, whatever the
+  slope.  The span is the autopilot's time, not a count of samples nor our time: 83 s
+  into a flight PX4 SITL's clock ran at 0.6 of real time for 1.5 s, still sending 50 Hz
+  of its own time (30 Hz of ours), and the newest 20 samples (the bound before) spanned
+  0.66 s of ours: stamps aged to 0.29 s and the controller stopped on stale input.
+  0.1 s of its time is 0.17 s of ours at 0.6, 0.07 s of age beyond ``LAG``; and one
+  late arrival does not empty the span (samples come in the order they were taken).
 
 Pure: times in, times out; the caller's clock is the reference (monotonic).
 """
@@ -62,7 +68,7 @@ import math
 
 
 MIN_BUCKETS = 4           #: bucket minima needed before the rate difference is fitted
-RECENT = 20               #: the newest samples whose plain minimum bounds the line's lag
+RECENT = 0.1              #: [s, autopilot] the newest samples whose minimum bounds the lag
 LAG = 0.05                #: [s] how far the line may lag that minimum
 
 
@@ -86,7 +92,7 @@ class BootClock:
         self.reboots = 0
         self._last_boot = None
         self._buckets = deque()       #: [start, arrival, smallest arrival - boot] per bucket
-        self._recent = deque(maxlen=RECENT)   #: the newest samples' arrival - boot
+        self._recent = deque()        #: the newest samples' (boot, arrival - boot)
         self._at = None               #: the arrival ``offset`` is for
 
     def reset(self):
@@ -124,11 +130,14 @@ class BootClock:
             self.skew = self._slope()
         line = min(d + self.skew * (arrival - a) for start, a, d in buckets
                    if start >= arrival - self.anchor or start == buckets[-1][0])
-        # the plain minimum of the last RECENT samples is at most their span times the
+        # the plain minimum of the last RECENT (autopilot) seconds is that span times the
         # rate difference too old, whatever the slope: the line never stays more than
         # LAG below it (within LAG the line rules, smooth from sample to sample)
-        self._recent.append(delay)
-        self.offset = max(line, min(self._recent) - LAG)
+        recent = self._recent
+        recent.append((boot, delay))
+        while recent[0][0] < boot - RECENT:
+            recent.popleft()
+        self.offset = max(line, min(d for _, d in recent) - LAG)
         self._at = arrival
         taken = boot + self.offset                  # the line at the arrival, then at
         taken -= self.skew * (arrival - taken)      # the moment the sample was taken

@@ -112,3 +112,23 @@ def test_a_lockstep_clock_whose_rate_wanders_never_looks_stale(seed):
     assert min(errors) > -0.15 and max(errors) < 0.1
     assert all(stamp <= arrival for _, arrival, stamp in samples)
     assert clock.reboots == 0
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_a_lockstep_clock_that_drops_to_six_tenths_never_looks_stale(seed):
+    # PX4 SITL, a loaded machine, 83 s into a flight (measured 2026-12-18): its clock ran
+    # at 0.6 of real time for about 1.5 s, still sending 50 Hz of its own time (30 Hz of
+    # ours); the line's bound by the newest 20 samples spanned 0.66 s, so the stamps
+    # aged to 0.29 s and the controller stopped on stale input
+    rng = random.Random(seed)
+    clock, t, boot, samples = BootClock(), 0.0, 0.0, []
+    for piece in range(20):                                     # 2 s pieces
+        rate = 0.6 if piece == 12 else rng.uniform(0.9, 0.99)
+        n = int(round(2.0 * rate / 0.02))
+        part = stream(clock, t, n, boot0=boot, period=0.02 / rate, drift=rate - 1.0,
+                      seed=seed * 100 + piece)
+        samples += part
+        t, boot = t + n * 0.02 / rate, boot + n * 0.02
+    errors = [stamp - taken for taken, _, stamp in samples[250:]]
+    assert min(errors) > -0.15 and max(errors) < 0.1
+    assert all(stamp <= arrival for _, arrival, stamp in samples)

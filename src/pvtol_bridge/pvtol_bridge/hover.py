@@ -54,7 +54,7 @@ Rules:
   ``freeze_tilt``; within ``ground_band`` of the ground it may only rise, for at most
   ``reland_time``: the ground holds a vehicle up (which the filter would take for a
   lower hover), but a vehicle that sinks there is short of thrust, and the filter is the
-  altitude law's only integral action (0.3 % of hover is a metre of z).  PX4 SIH: the
+  altitude law's only integral action (0.4 % of hover is a metre of z).  PX4 SIH: the
   search lifted off 7.5 % above hover, the filter undershot to 2.5 % below it in the
   first second (EKF2's height lags SIH's by 0.1-0.15 m at lift-off), recovered while
   the vehicle sank, and froze 0.5-0.7 % low as it entered the band, so the vehicle
@@ -366,7 +366,7 @@ class HoverEstimator:
         self._x, self._p, outlier = kalman.correct(self._x, self._p, vz_measured,
                                                    cfg.velocity_noise ** 2, cfg.gate,
                                                    learn or rise_only)
-        if rise_only and self._band_b is not None:
+        if rise_only and self._band_b is not None:     # (its variance shrinks as if learnt)
             self._x[1] = min(self._x[1], self._band_b)
         self.outliers += outlier
         b_low, b_high = 1.0 / self.high, 1.0 / self.low

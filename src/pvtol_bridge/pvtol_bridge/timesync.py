@@ -70,6 +70,7 @@ import math
 MIN_BUCKETS = 4           #: bucket minima needed before the rate difference is fitted
 RECENT = 0.1              #: [s, autopilot] the newest samples whose minimum bounds the lag
 LAG = 0.05                #: [s] how far the line may lag that minimum
+RECENT_MAX = 100          #: the most samples kept for that minimum
 
 
 class BootClock:
@@ -92,7 +93,9 @@ class BootClock:
         self.reboots = 0
         self._last_boot = None
         self._buckets = deque()       #: [start, arrival, smallest arrival - boot] per bucket
-        self._recent = deque()        #: the newest samples' (boot, arrival - boot)
+        #: the newest samples' (boot, arrival - boot); a count bound too, should an
+        #: autopilot repeat one time_boot_ms
+        self._recent = deque(maxlen=RECENT_MAX)
         self._at = None               #: the arrival ``offset`` is for
 
     def reset(self):

@@ -132,3 +132,11 @@ def test_a_lockstep_clock_that_drops_to_six_tenths_never_looks_stale(seed):
     errors = [stamp - taken for taken, _, stamp in samples[250:]]
     assert min(errors) > -0.15 and max(errors) < 0.1
     assert all(stamp <= arrival for _, arrival, stamp in samples)
+
+
+def test_a_repeated_boot_time_keeps_a_bounded_memory_and_stamps_before_arrival():
+    clock = BootClock()
+    stamps = [(arrival, clock.stamp(arrival, 1000.0)) for arrival in
+              (5.0 + 0.02 * i for i in range(1000))]
+    assert len(clock._recent) <= 100
+    assert all(stamp <= arrival for arrival, stamp in stamps)

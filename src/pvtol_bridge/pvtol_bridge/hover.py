@@ -254,6 +254,7 @@ class HoverEstimator:
         self.phase = 'air'
         self._x = [vz, b]
         self._p = [[cfg.velocity_noise ** 2, 0.0], [0.0, (cfg.initial_std * b) ** 2]]
+        self._band_b = None          # a new estimate: the band's bound is its own
 
     # ----------------------------------------------------------------- input
 

@@ -185,7 +185,7 @@ def test_near_the_ground_a_thrust_deficit_still_raises_the_estimate():
     assert z > 0.5 and hover == pytest.approx(true, rel=0.006)
 
 
-def test_frozen_near_the_ground_tilted_or_saturated():
+def test_frozen_tilted_or_saturated_and_near_the_ground_only_rising():
     est = HoverEstimator(HoverConfig(), 0.4)
     est.start(0.0, 0.4, True, 0.0, 0.0)
     est.phase, est.airborne = 'air', True
@@ -211,6 +211,22 @@ def test_frozen_near_the_ground_tilted_or_saturated():
         est.command(t - 0.06, 0.4)
         est.measure(t, 0.05, -0.2, 0.0)
     assert est.frozen == 'near the ground' and est.hover(0.0) > 1.01 * 0.4
+
+
+def test_a_new_estimate_does_not_inherit_the_last_ones_ground_band_bound():
+    est = HoverEstimator(HoverConfig(), 0.4)
+    est.start(0.0, 0.4, True, 0.0, 0.0)
+    est.phase, est.airborne = 'air', True
+    est._begin_filter(0.44, 0.0)                   # 10 % high, then into the band
+    est.command(0.0, 0.44)
+    est.measure(0.025, 0.05, 0.0, 0.0)
+    assert est._band_b == pytest.approx(1.0 / 0.44, rel=1e-3)
+    est._begin_filter(0.4, 0.0)                    # a lift-off starts it afresh
+    for i in range(40):                            # in the band, climbing past the command
+        t = est._t + 0.025
+        est.command(t - 0.06, 0.4)
+        est.measure(t, 0.05, 0.5, 0.0)
+    assert est.hover(0.0) == pytest.approx(0.4)    # bounded by its own entry, not 0.44
 
 
 def test_an_estimator_jump_is_an_outlier_not_a_lesson():

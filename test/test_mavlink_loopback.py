@@ -424,7 +424,7 @@ def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
 
 
 def test_a_flight_the_bridge_stops_keeps_its_rows_until_then(tmp_path, monkeypatch, capsys):
-    from pvtol_bridge.flight import HandshakeError
+    from pvtol_bridge.flight import FlightStopped
     from pvtol_sim import __main__ as cli
     from pvtol_sim import ardupilot
 
@@ -432,7 +432,7 @@ def test_a_flight_the_bridge_stops_keeps_its_rows_until_then(tmp_path, monkeypat
         if t >= 8.0:
             vehicle.firmware.set_mode(ardupilot.LOITER, 'RC')
 
-    with pytest.raises(HandshakeError, match='stopped driving at t = ') as stopped:
+    with pytest.raises(FlightStopped, match='stopped driving at t = ') as stopped:
         simulate_mavlink(from_the_ground(), 30.0, realtime=False, pilot=pilot)
     at = float(str(stopped.value).split('t = ')[1].split(' s')[0])   # the next heartbeat
     rows = stopped.value.rows

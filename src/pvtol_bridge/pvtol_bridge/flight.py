@@ -42,6 +42,14 @@ class HandshakeError(RuntimeError):
     """The vehicle did not answer, stream, arm or accept the enable in time; says which."""
 
 
+class FlightStopped(HandshakeError):
+    """The bridge stopped driving during the flight; ``rows`` is the flight until then."""
+
+    def __init__(self, message, rows):
+        super().__init__(message)
+        self.rows = rows
+
+
 class Clock:
     """Real time (sleeping) or virtual time (never sleeping)."""
 

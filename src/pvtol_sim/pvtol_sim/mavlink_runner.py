@@ -32,7 +32,7 @@ import math
 
 from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.crossaxis import cross_plane
-from pvtol_bridge.flight import Clock, Flight, HandshakeError
+from pvtol_bridge.flight import Clock, Flight, FlightStopped, HandshakeError
 from pvtol_bridge.link import load_signing_key, MavlinkLink
 from pvtol_bridge.modes import pilot_mode
 from pvtol_bridge.sender import mavlink
@@ -99,8 +99,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     (the simulator's truth plus its estimator's slow error, as SITL's figures are PX4's
     estimate);
     vehicle is None with ``url``.  Raises HandshakeError if the vehicle never locks,
-    sends its parameters and telemetry, arms or accepts the enable, or if the bridge
-    stops driving during the flight.
+    sends its parameters and telemetry, arms or accepts the enable; FlightStopped (a
+    HandshakeError holding the rows flown) if the bridge stops driving during the flight.
     """
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f'duration must be positive and finite, got {duration!r}')
@@ -201,10 +201,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                         log(f'the pilot took over at t = {t:.2f} s: {bridge.failsafe}')
                     taken_over = t
                     continue
-                stopped = HandshakeError(f'the bridge stopped driving at t = {t:.2f} s: '
-                                         f'{bridge.failsafe}')
-                stopped.rows = rows         # the flight until then, for the csv
-                raise stopped
+                raise FlightStopped(f'the bridge stopped driving at t = {t:.2f} s: '
+                                    f'{bridge.failsafe}', rows)
         flight.land()
     finally:
         bridge.shutdown(clock.now())

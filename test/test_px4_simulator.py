@@ -273,6 +273,9 @@ def test_manual_control_flies_the_acceptance_with_mpc_thr_hover_wrong(mode, wron
     assert figures['hover_estimate'] == pytest.approx(SIH_HOVER, rel=0.01)
     assert vehicle.failsafe == ''                      # no PX4 failsafe in the flight
     assert vehicle.accepted_overrides == 0             # MANUAL_CONTROL only
+    # SIH's range sensor, asked at 20 Hz: the ground band and lift-off went by it
+    ground = bridge.adapter.ground
+    assert ground.zero == pytest.approx(0.0, abs=0.01) and ground.readings > 0.9 * 20 * 95
     assert 'Failsafe activated: entering Hold for 5 seconds' not in vehicle.statustexts
 
 

@@ -21,7 +21,8 @@ a real vehicle, each its own pure module:
 
 - ``telemetry``: the plane's pose and imu from ATTITUDE and LOCAL_POSITION_NED, with
   the trim and the drag model (2) has no term for;
-- ``hover``: the hover-thrust estimate, so u1 = 1 means hover;
+- ``hover``: the hover-thrust estimate, so u1 = 1 means hover, told lift-off and the
+  ground by a downward range sensor where there is one (``ground``);
 - ``attitude``: the attitude-loop inversion, so the pitch acceleration follows u2;
 - ``crossaxis``: the out-of-plane hold (outside the paper);
 - ``wind``: the steady horizontal force of the wind (and trim), cancelled with tilt
@@ -50,6 +51,7 @@ from pvtol_bridge import rc_mapping
 from pvtol_bridge.attitude import ANGLE, AxisModel, bounded, DIRECT, hold_stick, hold_target
 from pvtol_bridge.attitude import PitchAdapter, RATE
 from pvtol_bridge.crossaxis import CrossAxisConfig, CrossAxisHold
+from pvtol_bridge.ground import RangeHeight
 from pvtol_bridge.hover import GRAVITY, HoverConfig, HoverEstimator
 from pvtol_bridge.telemetry import PlaneTelemetry
 from pvtol_bridge.wind import WindConfig, WindEstimator
@@ -72,6 +74,7 @@ class AdapterConfig:
     cross: CrossAxisConfig
     wind: WindConfig
     velocity_window: float = 0.0
+    ground_range: bool = True
 
     @classmethod
     def from_params(cls, p):
@@ -96,7 +99,7 @@ class AdapterConfig:
                             kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']),
             WindConfig(enabled=p['wind_estimation'], drag=drag, quadratic=p['quadratic_drag'],
                        drift=p['wind_drift'], tilt_limit=p['wind_tilt_limit'] * p['angle_max']),
-            p['velocity_window'])
+            p['velocity_window'], p['ground_range'])
 
     def model(self, mapping):
         """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
@@ -132,6 +135,7 @@ class VehicleAdapter:
         self.telemetry = PlaneTelemetry(config.hover_pitch, config.horizontal_drag,
                                         config.velocity_window)
         self.hover = HoverEstimator(config.hover, config.mapping.hover_throttle)
+        self.ground = RangeHeight()
         self.pitch = PitchAdapter(config.angle)
         self.cross = CrossAxisHold(config.cross)
         self.wind = WindEstimator(config.wind)
@@ -172,6 +176,8 @@ class VehicleAdapter:
         self.pitch.reset(tel.plane_pitch(), tel.plane_pitch_rate())
         self.cross.reset(tel.cross()[0])
         pos = tel.position
+        if on_ground:
+            self.ground.level(now, tel.cos_tilt())
         self.hover.start(now, seed, on_ground, -pos.down, -pos.v_down)
         self.wind.start(now, tel.velocity(), self._tilts())
         self._compensate(now, follow=True)
@@ -224,8 +230,9 @@ class VehicleAdapter:
     def measure(self, now, pose):
         """Let the hover and wind estimates learn from a PoseSample taken while driving."""
         tel = self.telemetry
-        tilt = math.acos(_clamp(tel.cos_tilt()))
-        self.hover.measure(now, pose.z, pose.vz, tilt)
+        cos_tilt = tel.cos_tilt()
+        height = self.ground.height(now, cos_tilt) if self.config.ground_range else None
+        self.hover.measure(now, pose.z, pose.vz, math.acos(_clamp(cos_tilt)), height)
         # the wind is learnt on the ground too: there the vehicle stands still and level,
         # which teaches little, but in the ground zone before lift-off it drifts free
         self.wind.measure(now, tel.velocity(), self._tilts())

@@ -89,6 +89,8 @@ ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 ARM_SETTLE = 0.2          #: [s] of throttle-min sticks before the arm command
 PARAM_RETRY = 1.0         #: [s] between PARAM_REQUEST_READ rounds
 LAND_WAIT = 3.0           #: [s] the LAND hold waits for the heartbeat to show LAND
+RANGE_RATE = 20.0         #: [Hz] DISTANCE_SENSOR asked at (``ground``; SIH publishes 50)
+RANGE_REQUESTS = 3        #: times it is asked after a silence before it is taken as gone
 
 #: Field defaults come from the parameter table, their one place.
 _DEFAULT = defaults(BRIDGE_PARAMS)
@@ -217,6 +219,7 @@ class Bridge:
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
         self._rx = {}                  #: message type -> last receive time
         self._requested = {}           #: message id -> last request time
+        self._range_requests = 0       #: DISTANCE_SENSOR requests sent
         self.last_sent = Sent('none', (), 'not started')
         self._last_tick = None
         self.tick_gap_max = 0.0        #: the longest time between two ticks [s]
@@ -391,6 +394,9 @@ class Bridge:
             self._param_value(msg)
         elif kind == 'EXTENDED_SYS_STATE':
             self.landed_state = msg.landed_state
+        elif kind == 'DISTANCE_SENSOR':
+            self.adapter.ground.on_distance(now, msg)
+            self._range_requests = 0
         elif kind == 'STATUSTEXT':
             self.statustext = msg.text
         elif kind == 'COMMAND_ACK':
@@ -646,6 +652,19 @@ class Bridge:
                 continue
             self._requested[msg_id] = now
             self.sender.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1.0e6 / rate)
+        # a downward range sensor, if the vehicle has one (``ground``): asked a few times
+        # after each silence (a reading resets the count), so a vehicle without one is not
+        # asked forever
+        seen = self._rx.get('DISTANCE_SENSOR')
+        msg_id = mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR
+        last = self._requested.get(msg_id)
+        if self.adapter.config.ground_range and (last is None or now - last >= 2.0) \
+                and self._range_requests < RANGE_REQUESTS \
+                and (seen is None or now - seen > 5.0 / RANGE_RATE):
+            self._requested[msg_id] = now
+            self._range_requests += 1
+            self.sender.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id,
+                                     1.0e6 / RANGE_RATE)
 
     def _request_params(self, now):
         if self.config.autopilot_params != 'read' or self._params_applied or self.param_error:

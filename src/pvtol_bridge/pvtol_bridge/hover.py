@@ -59,6 +59,11 @@ Rules:
   first second (EKF2's height lags SIH's by 0.1-0.15 m at lift-off), recovered while
   the vehicle sank, and froze 0.5-0.7 % low as it entered the band, so the vehicle
   settled back down: twice in five flights, two or three take-offs and 25 s;
+- lift-off and the ground band are judged by the height a downward range sensor
+  measures, where the autopilot streams one (``ground``): PX4 SIH's EKF2 read 0.2-0.35 m
+  above the ground for up to 15 s with the vehicle back on it after a low bounce, so
+  the filter, outside the band by the position, took the ground's support for a lower
+  hover (4-7 % low for 20 s in one flight) and the vehicle sat there;
 - back on the ground (after a start there: within ``ground_band`` of it for
   ``reland_time``), the vehicle did not fly on the estimate: the take-off search runs
   again from it (PX4 SIH: with its velocity off by 0.09 m/s rms, an estimate learnt in
@@ -75,6 +80,9 @@ import math
 from pvtol_bridge import kalman
 
 GRAVITY = 9.80665
+#: [m] a range sensor's height further than this from the position's is not believed (a
+#: stuck sensor must not hold a climbing vehicle in the ground band; EKF2 was 0.7 m off)
+RANGE_AGREEMENT = 1.0
 
 
 @dataclass(frozen=True)
@@ -276,18 +284,24 @@ class HoverEstimator:
                 return value
         return self._commands[0][1] if self._commands else None
 
-    def measure(self, now, z, vz, tilt):
+    def measure(self, now, z, vz, tilt, height=None):
         """
         Take a vertical position ``z`` [m, up] and velocity ``vz`` [m/s, up] at ``now``.
 
         ``tilt`` [rad] is the vehicle's tilt from vertical (for the freeze rule).
+        ``height`` [m]: the height above the ground a range sensor measured (``ground``),
+        if any; it, not ``z``, then tells lift-off and the ground band, unless the two
+        differ by more than ``RANGE_AGREEMENT``.
         Non-finite samples and samples out of time order are ignored.
         """
         if not (math.isfinite(now) and math.isfinite(z) and math.isfinite(vz)
                 and math.isfinite(tilt)):
             return
+        position = z - self._z_ground if self._z_ground is not None else None
+        if height is None or not math.isfinite(height) \
+                or position is not None and abs(height - position) > RANGE_AGREEMENT:
+            height = position           # no range, or one the position says is wrong
         if not self.airborne:
-            height = z - self._z_ground
             if not (height > self.config.liftoff_height and vz > 0.0):
                 return
             self.airborne = True
@@ -304,7 +318,7 @@ class HoverEstimator:
         dt = now - self._t if self._t is not None else 0.0
         self._t = now
         k = self._command_at(now - self.config.thrust_delay)
-        self.frozen = self._freeze_reason(z, tilt, k)
+        self.frozen = self._freeze_reason(height, tilt, k)
         in_band = self.frozen == 'near the ground'
         counting = in_band and not self.arresting
         if not counting:
@@ -331,11 +345,11 @@ class HoverEstimator:
         self.relandings += 1
         self._low_since = None
 
-    def _freeze_reason(self, z, tilt, k):
+    def _freeze_reason(self, height, tilt, k):
         cfg = self.config
         if k is None:
             return 'no command yet'
-        if self._z_ground is not None and z - self._z_ground < cfg.ground_band:
+        if height is not None and height < cfg.ground_band:
             return 'near the ground'
         if abs(tilt) > cfg.freeze_tilt:
             return 'tilted'

@@ -608,3 +608,78 @@ def test_signing_key_from_file_or_environment(tmp_path):
         load_signing_key(env='K', environ={})
     with pytest.raises(LinkError, match='cannot read'):
         load_signing_key(str(tmp_path / 'missing'))
+
+
+def distance(cm, system=1):
+    return wire(mavlink.MAVLink_distance_sensor_message(
+        0, 0, 10000, cm, mavlink.MAV_DISTANCE_SENSOR_LASER, 0,
+        mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0), system)
+
+
+def test_a_range_sensor_is_asked_for_a_few_times_and_kept_while_it_answers():
+    bridge, link = make()
+    for i in range(400):                                    # 20 s, no sensor
+        if i % 20 == 0:
+            link.inbox = [(heartbeat(), None)]
+            bridge.poll(0.05 * i)
+        bridge.tick(0.05 * i)
+    asked = [m for m in link.of('COMMAND_LONG') if m.command == 511 and m.param1 == 132.0]
+    assert len(asked) == 3 and asked[0].param2 == 50000.0   # 20 Hz, then given up
+    # with readings coming, asked no more while they come, again once they stop
+    bridge, link = make()
+    counts = []
+    for i in range(200):
+        if i % 20 == 0:
+            link.inbox = [(heartbeat(), None)]
+        if i < 100:
+            link.inbox.append((distance(150), None))
+        bridge.poll(0.05 * i)
+        bridge.tick(0.05 * i)
+        counts.append(len([m for m in link.of('COMMAND_LONG')
+                           if m.command == 511 and m.param1 == 132.0]))
+    assert counts[100] == 0 and counts[-1] == 3     # streaming: none; silent: three
+    assert bridge.adapter.ground.readings == 100
+    bridge, link = make(ground_range=False)
+    link.inbox = [(heartbeat(), None)]
+    bridge.poll(0.0)
+    for i in range(100):
+        bridge.tick(0.05 * i)
+    assert not [m for m in link.of('COMMAND_LONG') if m.command == 511 and m.param1 == 132.0]
+
+
+@pytest.mark.parametrize('ground_range', [True, False])
+def test_near_the_ground_the_range_not_the_ekfs_height_tells_the_hover_estimate(ground_range):
+    # PX4 SIH back on the ground after a bounce: EKF2 reads 0.3 m up, the range 0
+    bridge, link = make(ground_range=ground_range)
+    t, hover = 0.0, bridge.adapter.hover
+
+    def step(down, cm):
+        nonlocal t
+        link.inbox = telemetry(t, down=down) + [(distance(cm), None)]
+        if t == 0.0:
+            link.inbox.insert(0, (heartbeat(), ('127.0.0.1', 5760)))
+        elif t >= 0.3 and round(t / 0.05) % 10 == 6:
+            link.inbox.insert(0, (heartbeat(armed=True), None))
+        bridge.poll(t)
+        if bridge.enabled:
+            bridge.set_command(t, G, 0.0)
+        bridge.tick(t)
+        t = round(t + 0.05, 6)
+
+    step(0.0, 8)
+    assert bridge.request_arm(True, 0.05)[0]
+    while t < 1.0:
+        step(0.0, 8)
+    bridge.set_command(1.0, G, 0.0)
+    assert bridge.request_enable(True, t)[0]
+    assert bridge.adapter.ground.zero == pytest.approx(0.08)
+    hover.airborne, t_air = True, t            # as after a lift-off, then back down
+    hover._begin_filter(0.95 * hover.seed, 0.0)
+    while t < t_air + 2.5:                     # reland_time: the search runs again
+        step(-0.3, 8)
+        if t < t_air + 1.0:
+            assert hover.phase == 'air'
+    if not ground_range:                       # by EKF2's height: in the air
+        assert hover.frozen == '' and hover.phase == 'air' and hover.relandings == 0
+    else:
+        assert hover.phase == 'search' and hover.relandings == 1, bridge.failsafe

@@ -56,15 +56,19 @@ class Vertical:
         return self.z + self.rng.gauss(0, 0.002), self.vz + self.rng.gauss(0, self.noise)
 
 
-def fly(est, plant, duration, hold=None, t0=0.0, tilt=0.0):
-    """Tick at 20 Hz (thrust = est.thrust(u1) * hover), measure at 40 Hz; return times."""
+def fly(est, plant, duration, hold=None, t0=0.0, tilt=0.0, ranged=False):
+    """
+    Tick at 20 Hz (thrust = est.thrust(u1) * hover), measure at 40 Hz; return times.
+
+    ``ranged``: a range sensor's height above the ground (the true one) goes with it.
+    """
     t = t0
     trace = []
     while t < t0 + duration - 1e-9:
         t = round(t + 0.025, 6)
         plant.advance(t)
         z, vz = plant.measured()
-        est.measure(t, z, vz, tilt)
+        est.measure(t, z, vz, tilt, plant.z if ranged else None)
         if round(t / 0.05) * 0.05 == pytest.approx(t):
             u1 = 1.0 if hold is None else hold(plant)
             k = est.thrust(t, u1, vz) * est.hover(t)
@@ -183,6 +187,59 @@ def test_near_the_ground_a_thrust_deficit_still_raises_the_estimate():
     assert down_before > 1.0 and relandings_before >= 1     # it sat, then searched
     assert down < 0.3 and relandings == 0                   # a touch, and up again
     assert z > 0.5 and hover == pytest.approx(true, rel=0.006)
+
+
+class HighHeight(Vertical):
+    """PX4 SIH back on the ground after a bounce: EKF2's height reads ``offset`` too high."""
+
+    def __init__(self, hover, offset, **kwargs):
+        super().__init__(hover, **kwargs)
+        self.offset = offset
+
+    def measured(self):
+        z, vz = super().measured()
+        return z + self.offset, vz
+
+
+def test_a_range_sensor_tells_the_ground_where_the_ekfs_height_does_not():
+    """
+    PX4 SIH: back on the ground, EKF2 read 0.2-0.35 m up for up to 15 s.
+
+    In one flight the estimate sat 4-7 % low for 20 s meanwhile (z off by 0.79 m): out
+    of the ground band by that height, nothing said the ground held the vehicle, and the
+    paper's law asks only 0.6 % above hover at 1.5 m below its setpoint, so only the
+    filter's slow learning (``hover_drift``) lifts it.  A range sensor's height puts the
+    vehicle in the band, and the take-off search runs again after ``reland_time``.
+    """
+    true = 0.491
+    results = {}
+    for ranged in (False, True):
+        est = HoverEstimator(HoverConfig(drift=0.01, search_start=0.9, search_rate=0.05),
+                             true)
+        plant = HighHeight(true, offset=0.35, noise=0.02)
+        est.start(0.0, true, True, 0.0, 0.0)
+        est.airborne = True
+        est._begin_filter(0.95 * true, 0.0)
+        trace = fly(est, plant, 30.0, altitude_hold(1.5), ranged=ranged)
+        down = 0.025 * sum(1 for _, _, z, _ in trace if z < 0.01)
+        results[ranged] = (down, est.relandings, plant.z)
+    (down_before, relandings_before, _), (down, relandings, z) = (
+        results[False], results[True])
+    assert down_before > 5.0 and relandings_before == 0     # the filter's slow learning
+    assert down < 4.0 and relandings == 1 and z > 1.0       # the band, then the search
+
+
+def test_a_range_the_position_contradicts_by_over_a_metre_is_not_believed():
+    # a stuck sensor reading the ground while the vehicle climbs: lift-off all the same
+    est = HoverEstimator(HoverConfig(), 0.4)
+    est.start(0.0, 0.4, True, 0.0, 0.0)
+    est.measure(0.05, 0.9, 0.5, 0.0, height=0.0)
+    assert not est.airborne
+    est.measure(0.1, 1.05, 0.5, 0.0, height=0.0)
+    assert est.airborne and est.phase == 'air'
+    est.command(0.1, 0.4)
+    est.measure(0.15, 1.1, 0.0, 0.0, height=0.0)
+    assert est.frozen == ''
 
 
 def test_frozen_tilted_or_saturated_and_near_the_ground_only_rising():

@@ -50,7 +50,8 @@ The wiring, as facts.md and the firmware's source give it:
   the intervals SET_MESSAGE_INTERVAL (511) asks (none by default, like SRn_ rates of
   0), and ATTITUDE_TARGET where the firmware has an attitude setpoint (PX4), in
   NED/FRD, with small noise like SITL's EKF outputs; the flight plane lies
-  along the heading ``yaw``;
+  along the heading ``yaw``; DISTANCE_SENSOR (facing down, the true height over
+  cos(tilt)) where the firmware has a range sensor (``RANGE_SENSOR``: PX4's SIH);
 - optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser;
 - the event log (``events``, ``--event-log``): each override, release and attitude
   target that reaches the firmware, each mode change and RC loss.
@@ -485,7 +486,8 @@ class Vehicle:
         names = {mavlink.MAVLINK_MSG_ID_ATTITUDE: 'ATTITUDE',
                  mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 'LOCAL_POSITION_NED',
                  mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 'EXTENDED_SYS_STATE',
-                 mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 'ATTITUDE_TARGET'}
+                 mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: 'ATTITUDE_TARGET',
+                 mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR: 'DISTANCE_SENSOR'}
         name = names.get(int(msg.param1)) if math.isfinite(msg.param1) else None
         if name is None or not math.isfinite(msg.param2):
             return mavlink.MAV_RESULT_UNSUPPORTED
@@ -577,6 +579,17 @@ class Vehicle:
             roll_sp, pitch_sp, thrust = setpoint
             self.link.send(mavlink.MAVLink_attitude_target_message(
                 boot_ms, 0, _quaternion(roll_sp, pitch_sp, yaw), 0.0, 0.0, 0.0, thrust))
+        interval = self._intervals.get('DISTANCE_SENSOR')
+        sensor = getattr(self.firmware, 'RANGE_SENSOR', None)
+        if interval is not None and sensor is not None \
+                and self._due('DISTANCE_SENSOR', interval, now):
+            low, high = sensor
+            roll = self.body.cross_state()[2]
+            beam = max(z, 0.0) / max(math.cos(pitch) * math.cos(roll), 0.1)
+            self.link.send(mavlink.MAVLink_distance_sensor_message(
+                boot_ms, round(100 * low), round(100 * high),
+                65535 if beam > high else round(100 * beam), mavlink.MAV_DISTANCE_SENSOR_LASER,
+                0, mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0))
         interval = self._intervals.get('LOCAL_POSITION_NED')
         if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)

@@ -471,6 +471,9 @@ class Px4Firmware(Firmware):
     NAMES = NAMES
     copter_params = staticmethod(px4_params)
     BYTEWISE = True        #: PARAM_VALUE carries integers bytewise
+    #: SIH's downward range sensor, DISTANCE_SENSOR's (min, max) [m]: SIH_DISTSNSR_MIN 0 and
+    #: _MAX 100, exact (height / cos(tilt)), published at 50 Hz (``simulator_sih``)
+    RANGE_SENSOR = (0.0, 100.0)
 
     def __init__(self, config, params, airframe, body, host):
         super().__init__(flight_controller(config, params, airframe), config, body, host)

@@ -36,13 +36,16 @@ are printed beside the acceptance bounds of issue 17 and asserted, in PX4's esti
 how far PX4's estimate was off.
 The failsafes (``px4_sitl_flight.py``): commands stopped, PX4 in AUTO.LAND within 0.5 s
 and landed; the pilot's POSCTL from PX4's second link, the bridge stopped at once and
-never asking for a mode.  About 2 minutes a flight.
+never asking for a mode.  The baseline (``px4_own_hold.py``, flown once): PX4's own
+position hold, AUTO.LOITER at 1.5 m on the same SIH; each flight prints its hold's
+spread beside it.  About 2 minutes a flight.
 """
 
 import csv
 import json
 import os
 from pathlib import Path
+import statistics
 import subprocess
 import sys
 
@@ -151,13 +154,45 @@ FLIGHTS = {'stabilized': ('stabilize', {}), 'acro': ('acro', {}),
                                             'pitch_mapping': 'rate'})}
 
 
+@pytest.fixture(scope='module')
+def own_hold(tmp_path_factory):
+    """Fly PX4's own position hold on SIH (``px4_own_hold.py``): the bridge's baseline."""
+    folder = tmp_path_factory.mktemp('own_hold')
+    out = folder / 'own_hold.json'
+    done, log = _beside_px4([sys.executable, str(HERE / 'px4_own_hold.py'), str(out)], folder)
+    assert done.returncode == 0, (done.stderr[-3000:], log[-2000:])
+    return json.loads(out.read_text())
+
+
+def _hold_spread(rows, start=35.0, end=STEP[0]):
+    """Return the hold along the plane before the step: (x std, share within 0.1 m)."""
+    x = [v for t, v in zip(rows['t'], rows['x']) if start <= t <= end]
+    return statistics.pstdev(x), sum(abs(v) <= 0.1 for v in x) / len(x)
+
+
+def test_px4_sitl_px4s_own_position_hold_the_baseline(own_hold):
+    """PX4's AUTO.LOITER on the same SIH, default parameters: how still its own hold is."""
+    shown = {k: round(v, 3) for k, v in own_hold.items() if k != 'texts'}
+    print('PX4 SIH, its own AUTO.LOITER at 1.5 m:', shown)
+    assert own_hold['samples'] > 60 * 0.8 * 50       # 50 Hz asked, over the 65 s recorded
+    assert abs(own_hold['height'] - 1.5) < 0.3       # it held the height it was asked
+    # its own controller on its own estimate: the wander the bridge's step error samples
+    # (2026-12-18: 0.15-0.17 m std north, 0.31-0.36 east, within 0.1 m 23-43 % of the time)
+    assert 0.0 < own_hold['north_std'] < 1.0 and 0.0 < own_hold['east_std'] < 1.0
+
+
 @pytest.mark.parametrize('name', list(FLIGHTS))
-def test_px4_sitl_flight_figures(name, tmp_path):
+def test_px4_sitl_flight_figures(name, tmp_path, own_hold):
     mode, changes = FLIGHTS[name]
     summary, rows, log, truth = _fly(name, tmp_path, mode, **changes)
     figures = flight_figures(rows, (0.0, 1.5), (STEP,))
     assert summary['flight'] == pytest.approx(figures, nan_ok=True)
     _report(name, figures)
+    std, within = _hold_spread(rows)
+    baseline = min(own_hold['north_std'], own_hold['east_std'])
+    print(f'  hold along the plane 35-65 s: x std {std:.3f} m, within 0.1 m {within:.0%} of '
+          f"the time; {std / baseline:.2f} of PX4's own AUTO.LOITER in the same run "
+          f'(its stiller axis: {baseline:.3f} m std)')
     # SIH's truth, about 20-65 s of the flight (its clock starts with the handshake)
     print('  SIH truth:', {k: round(v, 3) for k, v in _truth.truth_figures(
         truth, 25.0, 70.0).items()})

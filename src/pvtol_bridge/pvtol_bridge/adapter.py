@@ -117,6 +117,10 @@ ARREST_TILT = math.radians(10.0)        #: the largest braking tilt
 ARREST_OMEGA = 4.0                      #: [rad/s] the reference is steered to it this fast
 
 
+def _or_nan(value):
+    return math.nan if value is None else value
+
+
 def _clamp(value, low=-1.0, high=1.0):
     return max(low, min(high, value))
 
@@ -352,7 +356,8 @@ class VehicleAdapter:
         """Return the adapter's state for /diagnostics."""
         status = {'arrest': self.arresting, 'pitch_reference': self.pitch.theta,
                   'pitch_reference_limited': self.pitch.limited,
-                  'out_of_plane_roll': self.cross.angle}
+                  'out_of_plane_roll': self.cross.angle,
+                  'ground_range': _or_nan(self.ground.fresh(now))}   # [m] the range sensor
         status.update(self.hover.status(now))
         status.update(self.wind.status())
         return status

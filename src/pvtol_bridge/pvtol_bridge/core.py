@@ -77,6 +77,7 @@ from pvtol_bridge import autopilot, modes
 from pvtol_bridge.adapter import AdapterConfig, VehicleAdapter
 from pvtol_bridge.attitude import DIRECT
 from pvtol_bridge.attitude_target import AttitudeTargetPath
+from pvtol_bridge.consistency import EstimateCheck
 from pvtol_bridge.manual_control import ManualControl
 from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, COMMAND_INTERFACES
 from pvtol_bridge.params import FAILSAFE_ACTIONS, PROFILES
@@ -119,6 +120,7 @@ class BridgeConfig:
     position_rate_hz: float = _DEFAULT['position_rate_hz']
     autopilot_params: str = _DEFAULT['autopilot_params']
     param_timeout: float = _DEFAULT['param_timeout']
+    estimate_jump_limit: float = _DEFAULT['estimate_jump_limit']
 
     def __post_init__(self):
         """Refuse settings outside the known choices."""
@@ -174,6 +176,8 @@ class Bridge:
         self.values = validate(BRIDGE_PARAMS, values or {})   #: configured parameters
         self.values_in_force = self.values   #: with the autopilot's, once read
         self.adapter = VehicleAdapter(adapter, no_trainer=config.attitude_target)
+        #: the position against its velocity: a watchdog (``consistency``)
+        self.estimate = EstimateCheck(config.estimate_jump_limit)
         self.sender = Sender(link, config.profile)
         stick_path = ManualControl if config.profile == 'px4' else RcOverride
         #: the sticks of the profile: arming and holding on the ground use them
@@ -311,6 +315,7 @@ class Bridge:
         self.config, self.values = config, validate(BRIDGE_PARAMS, values)
         self.values_in_force = merged
         self.adapter.configure(adapter)
+        self.estimate.limit = config.estimate_jump_limit
 
     # ---------------------------------------------------------------- inputs
 
@@ -387,6 +392,8 @@ class Bridge:
             return self.adapter.telemetry.on_attitude(now, msg)
         elif kind == 'LOCAL_POSITION_NED':
             pose = self.adapter.telemetry.on_position(now, msg)
+            if pose is not None:
+                self.estimate.measure(pose.t, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz))
             if pose is not None and self.state == 'driving':
                 self.adapter.measure(now, pose)
             return pose
@@ -477,6 +484,8 @@ class Bridge:
         if not self.telemetry_fresh(now):
             return ('no fresh ATTITUDE and LOCAL_POSITION_NED (the autopilot needs a position '
                     'estimate; SITL takes about 40 s after boot)')
+        if self.estimate.fault:
+            return f"the autopilot's position estimate is not believed: {self.estimate.fault}"
         if self.param_error:
             return self.param_error
         if not self.params_ready:
@@ -595,6 +604,8 @@ class Bridge:
         if not self.telemetry_fresh(now):
             return ('telemetry stale (ATTITUDE or LOCAL_POSITION_NED older than '
                     f'{self.config.telemetry_timeout:g} s)')
+        if self.estimate.fault:
+            return f"the autopilot's position estimate is not believed: {self.estimate.fault}"
         return ''
 
     def shutdown(self, now):
@@ -808,6 +819,7 @@ class Bridge:
             'boot_clock_offset': self.telemetry.boot_clock.offset
             if self.telemetry.boot_clock.offset is not None else math.nan,
             'boot_clock_reboots': self.telemetry.boot_clock.reboots,
+            'estimate_gap_max': self.estimate.worst,
         }
         status.update(self.adapter.status(now))
         return status

@@ -215,6 +215,11 @@ BRIDGE_PARAMS = (
     ParamSpec('telemetry_timeout', 0.5,
               'ATTITUDE or LOCAL_POSITION_NED older than this while driving: failsafe_action '
               '[s]', 0.05, 5.0),
+    ParamSpec('estimate_jump_limit', 1.0,
+              "the autopilot's position moving this much beyond what its own velocity "
+              'explains within 0.5 s is not believed: refused at enable, failsafe_action '
+              'while driving (PX4 SIH with its baro and compass lost: 2.5 m, and the vehicle '
+              'flew 86 m chasing it; healthy: 0.15 m) [m]; 0: not checked', 0.0, 100.0),
     ParamSpec('failsafe_action', 'land',
               'on disable/stale/link loss/shutdown: land (request LAND mode, then release) or '
               'release (hand the channels back to the RC receiver; only with a pilot on the '

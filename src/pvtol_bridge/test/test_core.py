@@ -639,6 +639,8 @@ def test_a_range_sensor_is_asked_for_a_few_times_and_kept_while_it_answers():
                            if m.command == 511 and m.param1 == 132.0]))
     assert counts[100] == 0 and counts[-1] == 3     # streaming: none; silent: three
     assert bridge.adapter.ground.readings == 100
+    assert bridge.status(4.95)['ground_range'] == pytest.approx(1.5)   # on /diagnostics
+    assert math.isnan(bridge.status(9.95)['ground_range'])
     bridge, link = make(ground_range=False)
     link.inbox = [(heartbeat(), None)]
     bridge.poll(0.0)
@@ -683,3 +685,28 @@ def test_near_the_ground_the_range_not_the_ekfs_height_tells_the_hover_estimate(
         assert hover.frozen == '' and hover.phase == 'air' and hover.relandings == 0
     else:
         assert hover.phase == 'search' and hover.relandings == 1, bridge.failsafe
+
+
+def test_a_position_that_leaves_its_velocity_behind_stops_the_bridge_and_refuses_enable():
+    # PX4 SIH with its baro and compass lost: EKF2's position ran 5 m/s beyond its velocity
+    bridge, link = flying()
+    t = 1.0
+    while t < 2.0:
+        t = round(t + 0.05, 6)
+        link.inbox = telemetry(t)
+        bridge.poll(t)
+        bridge.set_command(t, G, 0.0)
+        bridge.tick(t)
+    assert bridge.enabled and bridge.estimate.fault == ''
+    down = 0.0
+    while t < 2.5 and bridge.enabled:
+        t, down = round(t + 0.05, 6), down - 0.25        # 5 m/s up, its velocity 0
+        link.inbox = telemetry(t, down=down)
+        bridge.poll(t)
+        bridge.set_command(t, G, 0.0)
+        bridge.tick(t)
+    assert not bridge.enabled and t <= 2.3
+    assert 'position estimate is not believed: the position moved -1.25 m down' \
+        in bridge.failsafe
+    ok, why = bridge.request_enable(True, t)
+    assert not ok and 'not believed' in why

@@ -41,6 +41,7 @@ from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set first)
 AUTO_TAKEOFF = 4 << 16 | 2 << 24
 AUTO_LOITER = 4 << 16 | 3 << 24
 SETTLE = 10.0           #: [s] of the hold left out
+CLIMB = 20.0            #: [s] of the take-off before AUTO.LOITER is asked
 
 
 def say(text):
@@ -62,6 +63,7 @@ def main(out_path, hold=75.0):
     m.mav.param_set_send(1, 1, b'MIS_TAKEOFF_ALT', 1.5, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
     state, since, asked, samples, texts = 'arm', time.monotonic(), -math.inf, [], []
     rest = None                 #: PX4's height on the ground (its origin is not there)
+    height = None               #: above it
     end = time.monotonic() + 180.0
     while time.monotonic() < end and state != 'done':
         now = time.monotonic()
@@ -74,7 +76,9 @@ def main(out_path, hold=75.0):
             elif state == 'takeoff' and now - since < 5.0:
                 nan = float('nan')
                 m.mav.command_long_send(1, 1, 22, 0, 0, 0, 0, nan, nan, nan, nan)
-            elif state == 'climb':
+            elif state == 'climb' and now - since > CLIMB:
+                # PX4 goes to AUTO.LOITER itself at the take-off height; asked only if not
+                # (asked during the climb it holds where it is: 0.35 m, once)
                 m.mav.command_long_send(1, 1, 176, 0, 1, 4, 3, 0, 0, 0, 0)
         msg = m.recv_match(blocking=True, timeout=0.1)
         if msg is None:
@@ -89,17 +93,20 @@ def main(out_path, hold=75.0):
                 say('armed: taking off to 1.5 m')
             elif state == 'takeoff' and msg.custom_mode == AUTO_TAKEOFF:
                 state, since = 'climb', now
-            elif state == 'climb' and msg.custom_mode == AUTO_LOITER and now - since > 10.0:
+            elif state == 'climb' and msg.custom_mode == AUTO_LOITER and height is not None \
+                    and height > 1.2:
                 state, since = 'hold', now
-                say(f'AUTO.LOITER: recording {hold:g} s')
+                say(f'AUTO.LOITER at {height:.2f} m: recording {hold:g} s')
             elif state == 'hold' and (msg.custom_mode != AUTO_LOITER or not armed):
                 raise RuntimeError(f'PX4 left AUTO.LOITER: {texts[-3:]}')
             if state == 'hold' and now - since > hold:
                 state = 'done'
-        elif kind == 'LOCAL_POSITION_NED' and state == 'arm':
-            rest = -msg.z
-        elif kind == 'LOCAL_POSITION_NED' and state == 'hold' and now - since > SETTLE:
-            samples.append((msg.x, msg.y, -msg.z))
+        elif kind == 'LOCAL_POSITION_NED':
+            if state == 'arm':
+                rest = -msg.z
+            height = None if rest is None else -msg.z - rest
+            if state == 'hold' and now - since > SETTLE:
+                samples.append((msg.x, msg.y, -msg.z))
     if state != 'done' or len(samples) < 100 or rest is None:
         raise RuntimeError(f'no hold recorded (state {state}, {len(samples)} samples): '
                            f'{texts[-3:]}')

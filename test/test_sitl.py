@@ -291,7 +291,9 @@ def test_arducopter_sitl_a_safety_pilot_hands_over_in_the_air_and_takes_back(tmp
     z0 = z[engaged]
     print(f'engaged at {z0:.3f} m climbing {rows["vz"][engaged]:.2f} m/s; lowest '
           f'{min(z[i] for i in during):.3f}, highest {max(z[i] for i in during):.3f}')
-    assert min(z[i] for i in during) > z0 - 0.3
+    # no sink: never 0.3 m below where it was engaged, or below the setpoint if it was
+    # engaged above it (the pilot's climb does not stop at 2.0 m: 2.32 m once)
+    assert min(z[i] for i in during) > min(z0, 2.0) - 0.3
     assert max(z[i] for i in during) < 2.0 + 0.3
     hold = [i for i in during if t[i] >= t[released] - 15.0]
     assert sum(abs(z[i] - 2.0) for i in hold) / len(hold) < 0.1
@@ -311,7 +313,7 @@ def test_arducopter_sitl_the_airborne_start_through_ros2_launch_with_enable_only
     result = json.loads(out.read_text())
     print('through ros2 launch:', result)
     print((tmp_path / 'beside.log').read_text()[-600:])
-    assert result['lowest'] > result['engaged_z'] - 0.3
+    assert result['lowest'] > min(result['engaged_z'], 2.0) - 0.3      # no sink (as above)
     assert result['highest'] < 2.0 + 0.3
     assert result['z_error'] < 0.1
     assert result['failsafe'].startswith('mode changed to LOITER')

@@ -17,8 +17,8 @@ The height above the ground from a downward range sensor (DISTANCE_SENSOR), if a
 
 The hover estimate must know when the ground holds the vehicle up (``hover``: lift-off,
 the ground band).  The autopilot's position is a poor witness there: PX4 SIH's EKF2
-read 0.2-0.35 m above the take-off point for up to 15 s with the vehicle back on the
-ground after a low bounce (against SIH's ground truth, in four flights), and
+read 0.16-0.38 m above the take-off point for up to 15 s with the vehicle back on the
+ground after a low bounce (against SIH's ground truth, in five flights), and
 0.4-0.7 m after a landing; the hover estimate, taking a vehicle at rest with less than
 hover thrust for one hovering, sank 4-7 % and held it there.  A range sensor measures
 that height directly (SIH has one, perfect, published at 50 Hz; a real one has a
@@ -31,11 +31,10 @@ as no reading, unless it follows within ``TIMEOUT`` a reading (or such a reading
 ``NEAR``: no vehicle leaves its sensor's range upward that fast, so it is under the
 minimum (SIH, with the vehicle back on the ground 2 cm below where it stood, read
 655.35 m, its out-of-range value, for 13 s).  ``level`` takes the reading of a vehicle
-standing on the ground as the ground's zero (the sensor sits above its feet); ``height``
-is then the newest
-reading, younger than ``timeout``, times cos(tilt) (the beam leans with the vehicle),
-less that zero; None without a zero or a fresh reading, and the bridge falls back on
-the position.  Pure: time is an argument.
+standing on the ground as the ground's zero (the sensor sits above its feet);
+``height`` is then the newest reading, younger than ``timeout``, times cos(tilt) (the
+beam leans with the vehicle), less that zero; None without a zero or a fresh reading,
+and the bridge falls back on the position.  Pure: time is an argument.
 """
 
 import math

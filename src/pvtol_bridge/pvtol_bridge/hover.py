@@ -60,7 +60,7 @@ Rules:
   the vehicle sank, and froze 0.5-0.7 % low as it entered the band, so the vehicle
   settled back down: twice in five flights, two or three take-offs and 25 s;
 - lift-off and the ground band are judged by the height a downward range sensor
-  measures, where the autopilot streams one (``ground``): PX4 SIH's EKF2 read 0.2-0.35 m
+  measures, where the autopilot streams one (``ground``): PX4 SIH's EKF2 read 0.16-0.38 m
   above the ground for up to 15 s with the vehicle back on it after a low bounce, so
   the filter, outside the band by the position, took the ground's support for a lower
   hover (4-7 % low for 20 s in one flight) and the vehicle sat there;

@@ -134,7 +134,7 @@ HOVER_PARAMS = (
     ParamSpec('ground_range', True,
               "lift-off and the ground band by a downward range sensor's DISTANCE_SENSOR, "
               "where the autopilot streams one, not by its position (PX4 SIH's read "
-              '0.2-0.35 m with the vehicle back on the ground)'),
+              '0.16-0.38 m with the vehicle back on the ground)'),
     ParamSpec('thrust_delay', 0.05, 'from the throttle sent to the thrust [s]', 0.0, 0.5),
     ParamSpec('vertical_drag', 0.3, "the rotors' drag on the climb rate (a quad's: 0.3 or so; "
               'calibrated) [1/s]', 0.0, 5.0),

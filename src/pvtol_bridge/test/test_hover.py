@@ -203,7 +203,7 @@ class HighHeight(Vertical):
 
 def test_a_range_sensor_tells_the_ground_where_the_ekfs_height_does_not():
     """
-    PX4 SIH: back on the ground, EKF2 read 0.2-0.35 m up for up to 15 s.
+    PX4 SIH: back on the ground, EKF2 read 0.16-0.38 m up for up to 15 s.
 
     In one flight the estimate sat 4-7 % low for 20 s meanwhile (z off by 0.79 m): out
     of the ground band by that height, nothing said the ground held the vehicle, and the

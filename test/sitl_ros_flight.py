@@ -225,7 +225,11 @@ def _engaged(node, state, t0, call, spin_until, out_path):
     spin_until(lambda: False, 2.0)
     heights = [z for t, z in state['heights'] if t <= ended]
     last = [z for t, z in state['heights'] if ended - 15.0 <= t <= ended]
-    result = {'engaged_z': z0, 'lowest': min(heights), 'highest': max(heights),
+    early = [(t, z) for t, z in state['heights'] if t <= 0.25]     # the climb at enable
+    vz0 = ((early[-1][1] - early[0][1]) / (early[-1][0] - early[0][0])
+           if len(early) > 2 and early[-1][0] > early[0][0] else 0.0)
+    result = {'engaged_z': z0, 'engaged_vz': vz0, 'lowest': min(heights),
+              'highest': max(heights),
               'z_error': sum(abs(z - 2.0) for z in last) / max(len(last), 1),
               'failsafe': state['diag'].get('failsafe', ''), 'driven_s': ended,
               'modes_asked': state['modes_asked'], 'mode': state['diag'].get('mode')}

@@ -22,8 +22,8 @@ its simulated baro and compass lost in flight ("No valid data from Baro 0"), let
 position move 0.1 m per 20 ms sample beyond what its velocity said (5 m/s), in jumps
 of up to 47 m; the bridge chased it at its tilt limit and the vehicle flew 86 m away
 (SIH's ground truth).  Healthy, the same EKF2's position moved at most 0.02 m per sample
-beyond its velocity, and its velocity was off by 0.12-0.33 m/s: over half a second a
-gap of 0.15 m.
+beyond its velocity, and over half a second at most 0.34-0.44 m (three flights, take-off
+included).
 
 ``EstimateCheck`` takes each LOCAL_POSITION_NED, stamped (``telemetry``), and keeps,
 over the last ``WINDOW`` seconds, how far the position moved beyond the trapezoid
@@ -46,16 +46,10 @@ class EstimateCheck:
     def __init__(self, limit=1.0, window=WINDOW):
         self.limit = limit
         self.window = window
-        self.fault = ''                 #: why the estimate is not believed ('' if it is)
+        self.fault = ''                 #: why the window's estimate is not believed, or ''
         self.worst = 0.0                #: the largest gap seen [m] (diagnostics)
         self._track = deque()           #: (t, position, integral of velocity) per axis
         self._last = None               #: (t, position, velocity) of the last sample
-
-    def reset(self):
-        """Forget the track (a new flight); the fault clears with it."""
-        self._track.clear()
-        self._last = None
-        self.fault = ''
 
     def measure(self, t, position, velocity):
         """Take a sample taken at ``t``: ``position`` [m] and ``velocity`` [m/s] (N, E, D)."""

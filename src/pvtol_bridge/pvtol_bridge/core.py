@@ -91,7 +91,7 @@ ARM_SETTLE = 0.2          #: [s] of throttle-min sticks before the arm command
 PARAM_RETRY = 1.0         #: [s] between PARAM_REQUEST_READ rounds
 LAND_WAIT = 3.0           #: [s] the LAND hold waits for the heartbeat to show LAND
 RANGE_RATE = 20.0         #: [Hz] DISTANCE_SENSOR asked at (``ground``; SIH publishes 50)
-RANGE_REQUESTS = 3        #: times it is asked after a silence before it is taken as gone
+RANGE_REQUESTS = 3        #: times it is asked after a silence before it is taken as none
 
 #: Field defaults come from the parameter table, their one place.
 _DEFAULT = defaults(BRIDGE_PARAMS)
@@ -223,7 +223,7 @@ class Bridge:
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
         self._rx = {}                  #: message type -> last receive time
         self._requested = {}           #: message id -> last request time
-        self._range_requests = 0       #: DISTANCE_SENSOR requests sent
+        self._unanswered = {}          #: message type -> stream requests since it came
         self.last_sent = Sent('none', (), 'not started')
         self._last_tick = None
         self.tick_gap_max = 0.0        #: the longest time between two ticks [s]
@@ -385,6 +385,7 @@ class Bridge:
             return None
         kind = msg.get_type()
         self._rx[kind] = now
+        self._unanswered.pop(kind, None)
         if kind == 'HEARTBEAT':
             if msg.type != mavlink.MAV_TYPE_GCS:
                 self._heartbeat(msg, now)
@@ -403,7 +404,6 @@ class Bridge:
             self.landed_state = msg.landed_state
         elif kind == 'DISTANCE_SENSOR':
             self.adapter.ground.on_distance(now, msg)
-            self._range_requests = 0
         elif kind == 'STATUSTEXT':
             self.statustext = msg.text
         elif kind == 'COMMAND_ACK':
@@ -649,33 +649,28 @@ class Bridge:
 
     def _request_streams(self, now):
         cfg = self.config
-        for msg_id, name, rate in ((mavlink.MAVLINK_MSG_ID_ATTITUDE, 'ATTITUDE',
-                                    cfg.attitude_rate_hz),
-                                   (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                                    'LOCAL_POSITION_NED', cfg.position_rate_hz),
-                                   (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-                                    'EXTENDED_SYS_STATE', 2.0)) + self.sticks.streams:
+        streams = [(mavlink.MAVLINK_MSG_ID_ATTITUDE, 'ATTITUDE', cfg.attitude_rate_hz, None),
+                   (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 'LOCAL_POSITION_NED',
+                    cfg.position_rate_hz, None),
+                   (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 'EXTENDED_SYS_STATE', 2.0, None)]
+        streams += [(*stream, None) for stream in self.sticks.streams]
+        if self.adapter.config.ground_range:
+            # a downward range sensor, if the vehicle has one (``ground``): asked at most
+            # RANGE_REQUESTS times after each silence, so one without is not asked forever
+            streams.append((mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR, 'DISTANCE_SENSOR',
+                            RANGE_RATE, RANGE_REQUESTS))
+        for msg_id, name, rate, most in streams:
             seen = self._rx.get(name)
             if seen is not None and now - seen <= max(0.5, 5.0 / rate):
                 continue
             last = self._requested.get(msg_id)
             if last is not None and now - last < 2.0:
                 continue
+            if most is not None and self._unanswered.get(name, 0) >= most:
+                continue
             self._requested[msg_id] = now
+            self._unanswered[name] = self._unanswered.get(name, 0) + 1
             self.sender.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1.0e6 / rate)
-        # a downward range sensor, if the vehicle has one (``ground``): asked a few times
-        # after each silence (a reading resets the count), so a vehicle without one is not
-        # asked forever
-        seen = self._rx.get('DISTANCE_SENSOR')
-        msg_id = mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR
-        last = self._requested.get(msg_id)
-        if self.adapter.config.ground_range and (last is None or now - last >= 2.0) \
-                and self._range_requests < RANGE_REQUESTS \
-                and (seen is None or now - seen > 5.0 / RANGE_RATE):
-            self._requested[msg_id] = now
-            self._range_requests += 1
-            self.sender.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id,
-                                     1.0e6 / RANGE_RATE)
 
     def _request_params(self, now):
         if self.config.autopilot_params != 'read' or self._params_applied or self.param_error:

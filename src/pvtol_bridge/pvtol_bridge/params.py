@@ -219,7 +219,7 @@ BRIDGE_PARAMS = (
               "the autopilot's position moving this much beyond what its own velocity "
               'explains within 0.5 s is not believed: refused at enable, failsafe_action '
               'while driving (PX4 SIH with its baro and compass lost: 2.5 m, and the vehicle '
-              'flew 86 m chasing it; healthy: 0.15 m) [m]; 0: not checked', 0.0, 100.0),
+              'flew 86 m chasing it; healthy: up to 0.44 m) [m]; 0: not checked', 0.0, 100.0),
     ParamSpec('failsafe_action', 'land',
               'on disable/stale/link loss/shutdown: land (request LAND mode, then release) or '
               'release (hand the channels back to the RC receiver; only with a pilot on the '

@@ -73,8 +73,6 @@ def test_gaps_reboots_bad_samples_and_a_zero_limit():
     check.measure(0.52, (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0))          # ignored
     check.measure(0.54, (52.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert check.fault != ''
-    check.reset()
-    assert check.fault == ''
     off = EstimateCheck(0.0)
     off.measure(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     off.measure(0.02, (9.0, 0.0, 0.0), (0.0, 0.0, 0.0))

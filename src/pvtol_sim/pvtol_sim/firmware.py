@@ -60,6 +60,8 @@ class Firmware:
 
     #: The modes it flies: flight controller mode number -> the firmware's name.
     NAMES = {}
+    #: A downward range sensor's DISTANCE_SENSOR (min, max) [m], or None (none)
+    RANGE_SENSOR = None
 
     def __init__(self, copter, config, body, host):
         self.copter = copter

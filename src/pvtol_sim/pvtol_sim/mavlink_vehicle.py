@@ -580,7 +580,7 @@ class Vehicle:
             self.link.send(mavlink.MAVLink_attitude_target_message(
                 boot_ms, 0, _quaternion(roll_sp, pitch_sp, yaw), 0.0, 0.0, 0.0, thrust))
         interval = self._intervals.get('DISTANCE_SENSOR')
-        sensor = getattr(self.firmware, 'RANGE_SENSOR', None)
+        sensor = self.firmware.RANGE_SENSOR
         if interval is not None and sensor is not None \
                 and self._due('DISTANCE_SENSOR', interval, now):
             low, high = sensor

@@ -710,3 +710,4 @@ def test_a_position_that_leaves_its_velocity_behind_stops_the_bridge_and_refuses
         in bridge.failsafe
     ok, why = bridge.request_enable(True, t)
     assert not ok and 'not believed' in why
+    assert bridge.status(t)['estimate_gap_max'] > 1.0          # on /diagnostics

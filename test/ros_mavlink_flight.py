@@ -145,7 +145,7 @@ class FlightChecks(Probe):
         self.assertLess(abs(p.z - 1.0), 0.05, f'z = {p.z}; bridge: {status}')
         self.assertLess(abs(p.x), 0.1, f'x = {p.x}')
         self.assertLess(max(abs(s.pose.position.z) for s in self.poses), 1.5)
-        self.assertEqual(status['override'], 'driving')
+        self.assertEqual(status['state'], 'driving')
         self.assertEqual(status['mode'], self.DRIVE_MODE)
         self.assertEqual(status['autopilot_params'], 'in force')
         self.assertEqual(status['hover_phase'], 'air')

@@ -450,7 +450,7 @@ else:
         rig['figures']['climb_s'] = reached - enabled
         assert abs(z - 1.0) < 0.05, f'z = {z}; bridge: {status}\n' + procs.tail()
         assert abs(x) < 0.1, f'x = {x}'
-        assert status['enabled'] == 'True' and status['override'] == 'driving', status
+        assert status['enabled'] == 'True' and status['state'] == 'driving', status
         assert not status['failsafe'], status
 
     def test_3_link_down_2_s_fails_safe_and_stays_so_when_it_is_back(rig):

@@ -85,7 +85,10 @@ def test_link_back_does_not_resume_until_enabled_again(figures):
 def test_arming_is_refused_with_the_throttle_up(figures):
     t = figures['arming']
     assert t['trials'] == stress.QUICK_TRIALS and t['failed'] == 0
-    assert t['refused_throttle_up'] == 2 * stress.QUICK_TRIALS
+    assert t['refused_throttle_up'] == stress.QUICK_TRIALS
+    # the pilot's disarm while driving releases the sticks within a tick or two (20 Hz)
+    assert t['released_on_disarm'] == stress.QUICK_TRIALS
+    assert t['release_on_disarm_max_ms'] <= 100.0
     assert t['accepted_throttle_up'] == 0
     assert t['arm_sent_throttle_up'] == 0
 

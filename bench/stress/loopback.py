@@ -190,6 +190,8 @@ def wait(seconds):
 def drive(pair, results, u1=1.0):
     """Bring ``pair`` to driving: vehicle armed in STABILIZE, fresh commands, enabled."""
     b, v = pair.bridge, pair.vehicle
+    # a new enable is refused while LAND is asked (``machine``): wait for its end (3 s)
+    now, ok = yield (lambda now: b.state != 'landing'), 4.0
     v.mode, v.heartbeats = 0, True
     v.heartbeat_now()
     pair.u1 = u1

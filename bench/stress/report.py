@@ -30,7 +30,8 @@ def print_trials(f, out):
     t = f['arming']
     out(f'{"arming":<16} {t["trials"]:>4}  refused with throttle up {t["refused_throttle_up"]}, '
         f'accepted {t["accepted_throttle_up"]}, ARM sent with throttle up '
-        f'{t["arm_sent_throttle_up"]}; arm p50 {t["arm_p50_ms"]:.0f} max '
+        f'{t["arm_sent_throttle_up"]}, released on a disarm {t["released_on_disarm"]} '
+        f'(max {t["release_on_disarm_max_ms"]:.0f} ms); arm p50 {t["arm_p50_ms"]:.0f} max '
         f'{t["arm_max_ms"]:.0f} ms')
     t = f['spoof']
     out(f'{"spoof":<16} {t["trials"]:>4}  trials with frames stolen {t["trials_with_theft"]}, '
@@ -74,9 +75,11 @@ def check_bounds(f):
                       f'> {REENABLE_BOUND * 1e3:.0f} ms')
     t = f['arming']
     if t['accepted_throttle_up'] or t['arm_sent_throttle_up'] or t['failed'] \
-            or t['refused_throttle_up'] < 2 * f['required_trials']:
+            or t['refused_throttle_up'] < f['required_trials'] \
+            or t['released_on_disarm'] < f['required_trials']:
         broken.append(f'arming: {t["accepted_throttle_up"]} accepted and '
                       f'{t["arm_sent_throttle_up"]} ARM sent with the throttle up, '
+                      f'{t["released_on_disarm"]} released on a disarm, '
                       f'{t["failed"]} failed')
     t = f['spoof']
     if t['trials_with_theft'] or t['repinned_checks'] or t['failed']:

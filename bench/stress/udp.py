@@ -19,12 +19,13 @@ The fault trials over real UDP on loopback, with latency p50 / p99 / max.
   command;
 - vehicle heartbeat loss -> failsafe, at the vehicle end, from the last heartbeat it
   sent, then link back -> no silent resume (nothing drives until ``request_enable``);
-- arming refused with the throttle up;
+- arming refused with the throttle up, and a disarm under the bridge released at once;
 - spoofing: a frame with the vehicle's system id from a new address must not re-pin the
   bridge's stream while the known address is alive.
 """
 
 from collections import Counter
+import math
 import time
 
 from pvtol_bridge.link import MavlinkLink
@@ -109,10 +110,11 @@ def arming_trials(pair, n, results):
         v.armed = False                                 # the pilot disarmed
         v.heartbeat_now()
         now, _ = yield (lambda now: not b.armed), 1.0
-        ok, why = b.request_arm(True, now)             # still enabled, throttle up
-        results['bridge_refused' if not ok else 'bridge_accepted'] += 1
-        if not ok:
-            results['reasons'][short(why)] += 1
+        t_disarm = now
+        # a disarmed vehicle is released at once (``machine``: driving --disarmed-->)
+        now, ok = yield (lambda now: b.state == 'releasing'), 0.1
+        results['released_on_disarm'] += int(ok)
+        results['release_ms'].append((now - t_disarm) * 1e3)
         now, _ = yield wait(0.3)
         up = [c for c in v.arm_commands[before:] if c[1] is None or c[1] > 1130]
         results['arm_sent_throttle_up'] += len(up)
@@ -237,12 +239,15 @@ def udp_trials(trials, concurrency, out):
     def arm_base():
         d = base()
         d.update({'bridge_refused': 0, 'bridge_accepted': 0, 'arm_sent_throttle_up': 0,
-                  'arm_latency': [], 'reasons': Counter()})
+                  'arm_latency': [], 'reasons': Counter(), 'released_on_disarm': 0,
+                  'release_ms': []})
         return d
     r = parallel('arming with the throttle up', arming_trials, arm_base)
     a50, a99, amax = percentiles(r['arm_latency'])
     figures['arming'] = {'trials': len(r['arm_latency']), 'failed': r['failed'],
                          'refused_throttle_up': r['bridge_refused'],
+                         'released_on_disarm': r['released_on_disarm'],
+                         'release_on_disarm_max_ms': max(r['release_ms'], default=math.nan),
                          'accepted_throttle_up': r['bridge_accepted'],
                          'arm_sent_throttle_up': r['arm_sent_throttle_up'],
                          'arm_p50_ms': a50 * 1e3, 'arm_p99_ms': a99 * 1e3,

@@ -48,6 +48,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PoseStamped
 from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
+from pvtol_bridge.machine import Event
 from pvtol_bridge.params import BRIDGE_PARAMS, NODE_NAME
 from pvtol_bridge.telemetry import PoseSample
 from pvtol_control.core import frames
@@ -184,7 +185,7 @@ class BridgeNode(Node):
             for arrival, accel_z, pitch_accel in commands:
                 self.core.set_command(arrival, accel_z, pitch_accel)
             sent = self.core.tick(now)
-            failsafe = self.core.failsafe
+            failsafe, transition = self.core.failsafe, self.core.transition
             status = None
             if now - self._last_diag >= 1.0 or sent.kind == 'release':
                 self._last_diag = now
@@ -193,7 +194,7 @@ class BridgeNode(Node):
             # Any source (watchdog, link, the pilot's mode switch); a disable is logged
             # by its service.
             self._failsafe_logged = failsafe
-            if failsafe and not failsafe.startswith('disabled'):
+            if failsafe and not (transition and transition.event == Event.DISABLE):
                 self.get_logger().error(f'failsafe: {failsafe}')
         if sent.kind == 'target':
             self.target_pub.publish(Float64MultiArray(data=[float(v) for v in sent.values]))
@@ -226,7 +227,7 @@ class BridgeNode(Node):
             level = DiagnosticStatus.ERROR
         elif status['failsafe'] or status['wind_limited']:
             level = DiagnosticStatus.WARN
-        message = status['failsafe'] or f'link {status["link"]}, {status["override"]}'
+        message = status['failsafe'] or f'link {status["link"]}, {status["state"]}'
         if status['wind_limited']:
             message += f', {WIND_LIMITED}'
         diag = DiagnosticStatus(level=level, name=f'{self.get_name()}: MAVLink',

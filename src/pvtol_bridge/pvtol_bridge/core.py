@@ -31,21 +31,15 @@ This module decides *when* the bridge drives; *how* is elsewhere, each its own m
   ``attitude``, ``crossaxis``; ``autopilot`` (the parameters read at connect),
   ``modes`` (flight modes), ``timesync``.
 
-States and transitions (each guard one condition)::
-
-    idle ---request_arm---> arming ---heartbeat armed---> holding
-    arming ---arm_timeout---> releasing
-    holding | idle (armed, in the air) ---request_enable (no refusal)---> driving
-    driving ---failsafe, action land, armed---> landing
-    driving ---failsafe, action release | the pilot's mode---> releasing
-    landing ---LAND shown | disarmed | link down | 3 s---> releasing
-    releasing ---release_duration---> idle
-
-A failsafe is any of: disable, cmd_accel older than ``command_timeout``, ATTITUDE or
-LOCAL_POSITION_NED older than ``telemetry_timeout``, no vehicle heartbeat for
-``link_timeout``, a disarm request, shutdown, the mode not entered within the path's
-time, or a mode the bridge did not ask for (the pilot's switch: release at once,
-whatever ``failsafe_action`` says).  It latches: only a new enable drives again.
+The states, the events and every transition are one table, ``machine.TABLE``
+(docs/bridge.md shows it): this module observes the vehicle, the requests and the
+watchdogs, names what happened as a ``machine.Event`` and carries out the row
+(``_fire``), and each tick sends what the state sends (``_output``).  A failsafe
+(disable, cmd_accel older than ``command_timeout``, ATTITUDE or LOCAL_POSITION_NED
+older than ``telemetry_timeout``, no vehicle heartbeat for ``link_timeout``, a disarm,
+the mode not entered within the path's time, a mode the bridge did not ask for)
+lands or releases as ``machine.failsafe_choice`` says.  It latches: only a new enable
+drives again, and never while LAND is asked (``landing``).
 
 Safety rules (DESIGN.md, SAFETY CONTRACT):
 
@@ -73,11 +67,12 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from pvtol_bridge import autopilot, modes
+from pvtol_bridge import autopilot, machine, modes
 from pvtol_bridge.adapter import AdapterConfig, VehicleAdapter
 from pvtol_bridge.attitude import DIRECT
 from pvtol_bridge.attitude_target import AttitudeTargetPath
 from pvtol_bridge.consistency import EstimateCheck
+from pvtol_bridge.machine import Action, Event, State
 from pvtol_bridge.manual_control import ManualControl
 from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, COMMAND_INTERFACES
 from pvtol_bridge.params import FAILSAFE_ACTIONS, PROFILES
@@ -87,9 +82,7 @@ from pvtol_control.core import frames
 from pvtol_control.nodes.paramspec import build, defaults, ParamError, validate
 
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-ARM_SETTLE = 0.2          #: [s] of throttle-min sticks before the arm command
 PARAM_RETRY = 1.0         #: [s] between PARAM_REQUEST_READ rounds
-LAND_WAIT = 3.0           #: [s] the LAND hold waits for the heartbeat to show LAND
 RANGE_RATE = 20.0         #: [Hz] DISTANCE_SENSOR asked at (``ground``; SIH publishes 50)
 RANGE_REQUESTS = 3        #: times it is asked after a silence before it is taken as none
 
@@ -160,6 +153,21 @@ def configs_from_params(values):
     return config, adapter, merged
 
 
+class Transition(NamedTuple):
+    """The last transition: when, from, on which event, to, and why (/diagnostics)."""
+
+    t: float
+    before: State
+    event: Event
+    after: State
+    reason: str
+
+    def __str__(self):
+        """Return 'driving --command_stale--> landing: cmd_accel stale (0.16 s)'."""
+        return (f'{self.before} --{self.event}--> {self.after}'
+                + (f': {self.reason}' if self.reason else ''))
+
+
 class ProbeInput(NamedTuple):
     """What ``calibrate`` puts in place of the adapter while it flies a step test."""
 
@@ -197,9 +205,10 @@ class Bridge:
         self.last_heartbeat_tx = None
         self.armed = False
         self.custom_mode = None
-        self.enabled = False
         self.failsafe = None           #: why the last failsafe ran (None: never)
-        self.state = 'idle'            #: idle, arming, holding, driving, landing, releasing
+        self.arm_error = ''            #: why the last arm request failed ('' none)
+        self.state = State.IDLE        #: ``machine.State``
+        self.transition = None         #: the last Transition (None: none yet)
         self.command = None            #: (t, u1, u2) of the last finite cmd_accel
         self.rejected_commands = 0
         self.foreign_messages = 0
@@ -220,6 +229,7 @@ class Bridge:
         self._mode_before = None       #: the mode at enable (release goes back to it)
         self._mode_confirmed = False   #: the heartbeat has shown the mode the bridge drives in
         self._enabled_at = None
+        self._starting = (None, False)  #: (mapping, on the ground) of the enable in progress
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
         self._rx = {}                  #: message type -> last receive time
         self._requested = {}           #: message id -> last request time
@@ -231,6 +241,11 @@ class Bridge:
         self.stalls = 0                #: ticks deferred because the bridge itself stalled
 
     # ----------------------------------------------------------------- views
+
+    @property
+    def enabled(self):
+        """Whether the bridge drives (the state is driving)."""
+        return self.state == State.DRIVING
 
     @property
     def target(self):
@@ -395,7 +410,7 @@ class Bridge:
             pose = self.adapter.telemetry.on_position(now, msg)
             if pose is not None:
                 self.estimate.measure(pose.t, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz))
-            if pose is not None and self.state == 'driving':
+            if pose is not None and self.state == State.DRIVING:
                 self.adapter.measure(now, pose)
             return pose
         elif kind == 'PARAM_VALUE':
@@ -416,14 +431,19 @@ class Bridge:
         self.last_heartbeat_rx = now
         self.armed = bool(msg.base_mode & ARMED_FLAG)
         self.custom_mode = msg.custom_mode
-        if self.state != 'driving':
+        if self.armed:
+            self._fire(Event.ARMED, now, 'the heartbeat shows armed')
+        else:
+            self._fire(Event.DISARMED, now, 'the heartbeat shows disarmed')
+        if self.state != State.DRIVING:
             return
         if self.custom_mode == self.path.drive_mode:
             self._mode_confirmed = True
-        elif self._mode_confirmed or self.custom_mode != self._mode_before:
+        elif machine.pilot_took_over(self.custom_mode, self.path.drive_mode,
+                                     self._mode_before, self._mode_confirmed):
             name = modes.mode_name(self.config.profile, msg.custom_mode)
-            self._failsafe(f'mode changed to {name} (not by the bridge): channels released '
-                           'to the pilot', now, pilot=True)
+            self._fire(Event.PILOT_MODE, now, f'mode changed to {name} (not by the bridge): '
+                       'channels released to the pilot')
 
     def _param_value(self, msg):
         name = msg.param_id
@@ -441,8 +461,7 @@ class Bridge:
     def request_enable(self, on, now):
         """Enable (drive the vehicle from cmd_accel) or disable; return (ok, message)."""
         if not on:
-            if self.enabled:
-                self._failsafe('disabled by request', now)
+            if self._fire(Event.DISABLE, now, 'disabled by request'):
                 return True, f'disabled: {self.config.failsafe_action}'
             return True, 'already disabled'
         if self.enabled:
@@ -454,23 +473,27 @@ class Bridge:
             mapping = self.path.start(now, self.custom_mode, self.params_read)
         except ValueError as error:     # an autopilot value the path cannot take
             return False, f'refused: {error}'
-        on_ground = (self.state == 'holding'
+        on_ground = (self.state == State.HOLDING
                      or self.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
-        if self.path is not self.sticks and self.state in ('holding', 'arming'):
+        self._starting = (mapping, on_ground)
+        self._fire(Event.ENABLE, now, 'enable requested')
+        search = 'search from the ground' if on_ground else 'estimate'
+        return True, self.path.enabled(self.custom_mode,
+                                       f'hover {search} from {self.hover_seed:.3f}')
+
+    def _drive(self, now):
+        """Start driving (the ENABLE row): the path started, the adapter from the hover."""
+        if self.path is not self.sticks and self.transition.before == State.HOLDING:
             self.sticks.hand_back()     # the sticks held the throttle down: hand them back
-        self.enabled = True
         self.failsafe = None
         self.command_gap_max = 0.0
         self._mode_before = self.custom_mode
         self._mode_confirmed = self.custom_mode == self.path.drive_mode
         self._enabled_at = now
+        mapping, on_ground = self._starting
         self.adapter.start(now, mapping, self.hover_seed, on_ground)
         self._land_since = self._release_until = None
         self._active = self.path
-        self.state = 'driving'
-        search = 'search from the ground' if on_ground else 'estimate'
-        return True, self.path.enabled(self.custom_mode,
-                                       f'hover {search} from {self.hover_seed:.3f}')
 
     def _enable_refusal(self, now):
         if not self.link_up(now):
@@ -490,6 +513,9 @@ class Bridge:
             return self.param_error
         if not self.params_ready:
             return f'autopilot parameters not read yet ({self._params_missing()})'
+        if machine.row(self.state, Event.ENABLE) is None:
+            return (f'the bridge is {self.state}: LAND was asked (a new enable once LAND '
+                    'shows and the release begins, or the vehicle is back in a pilot mode)')
         return self.path.refusal(self.custom_mode, self.params_read)
 
     def _params_missing(self):
@@ -505,7 +531,7 @@ class Bridge:
         before; a failsafe ends it.  While a pitch stick is injected the reference pitch
         follows the measured one, so the adapter takes over smoothly afterwards.
         """
-        if probe_input is not None and (self.state != 'driving'
+        if probe_input is not None and (self.state != State.DRIVING
                                         or self.path is not self.sticks):
             return False        # calibrate with rc_override: the loop models are the same
         if probe_input is not None and not all(
@@ -537,25 +563,23 @@ class Bridge:
         """Arm (throttle held at minimum) or disarm; return (ok, message)."""
         if not self.link_up(now):
             return False, 'refused: no vehicle heartbeat (link down)'
-        if on:
-            if self.enabled:
-                return False, 'refused: disable first (arming needs the throttle at minimum)'
-            if self.armed:
-                return True, 'already armed'
-            if self.param_error:
-                return False, f'refused: {self.param_error}'
-            self._arm = (True, now, None)
-            self._arm_first_frame = None
-            self._active = self.sticks
-            self.state = 'arming'
-            if not self.params_ready:
-                return True, (f'arming: waiting for the autopilot parameters '
-                              f'({self._params_missing()}), then throttle at minimum')
-            return True, 'arming: throttle held at minimum, waiting for the heartbeat'
+        if not on:
+            self._fire(Event.DISARM_REQUESTED, now, 'disarm requested')
+            return True, 'disarm requested'
         if self.enabled:
-            self._failsafe('disarm requested', now)
-        self._arm = (False, now, None)
-        return True, 'disarm requested'
+            return False, 'refused: disable first (arming needs the throttle at minimum)'
+        if self.armed:
+            return True, 'already armed'
+        if self.param_error:
+            return False, f'refused: {self.param_error}'
+        if self.state == State.ARMING:
+            return True, 'arming: already in progress'
+        if not self._fire(Event.ARM_REQUESTED, now):
+            return False, f'refused: {self.state} (wait for idle)'
+        if not self.params_ready:
+            return True, (f'arming: waiting for the autopilot parameters '
+                          f'({self._params_missing()}), then throttle at minimum')
+        return True, 'arming: throttle held at minimum, waiting for the heartbeat'
 
     # ------------------------------------------------------------------ tick
 
@@ -581,43 +605,63 @@ class Bridge:
             self.last_sent = Sent('none', (), f'bridge stalled {gap:.2f} s: inputs judged '
                                   'next tick')
             return self.last_sent
-        if self.enabled:
-            why = self._watchdog(now, up)
-            if why:
-                self._failsafe(why, now)
+        event = machine.due(self.state, self._facts(now, up))
+        if event is not None:
+            self._fire(event, now, self._reason(event, now))
         if self.enabled and not self._mode_confirmed:
             why = self.path.ask_mode(now, now - self._enabled_at, self.statustext)
             if why:
-                self._failsafe(why, now)
+                self._fire(Event.MODE_TIMEOUT, now, why)
         if self._arm is not None and up:
             self._tick_arm(now)
-        self.last_sent = self._output(now, up)
+        if event == Event.RELEASE_DONE:
+            self.last_sent = Sent('none', (), 'released')
+        else:
+            self.last_sent = self._output(now)
         return self.last_sent
 
-    def _watchdog(self, now, up):
-        """Return why the bridge must stop driving now ('' while all is fresh)."""
-        if not up:
+    def _facts(self, now, up):
+        """Return what ``machine.due`` judges this tick."""
+        arm = self._arm
+        return machine.Facts(
+            link_up=up,
+            command_fresh=self.command_fresh(now),
+            telemetry_fresh=self.telemetry_fresh(now),
+            estimate_fault=bool(self.estimate.fault),
+            land_shown=self.custom_mode == modes.land_mode(self.config.profile),
+            param_error=bool(self.param_error),
+            arm_age=now - arm[1] if arm is not None and arm[0] else 0.0,
+            arm_timeout=self.config.arm_timeout,
+            land_age=self._age(now, self._land_since),
+            release_left=(self._release_until - now) if self._release_until is not None
+            else 0.0)
+
+    def _reason(self, event, now):
+        """Return the words for an event a tick raised (``machine.due``)."""
+        if event == Event.LINK_LOST:
             return f'link lost: no heartbeat for {self._age(now, self.last_heartbeat_rx):.2f} s'
-        if not self.command_fresh(now):
+        if event == Event.COMMAND_STALE:
             age = self._age(now, self.command[0] if self.command else None)
             return f'cmd_accel stale ({age:.2f} s)'
-        if not self.telemetry_fresh(now):
+        if event == Event.TELEMETRY_STALE:
             return ('telemetry stale (ATTITUDE or LOCAL_POSITION_NED older than '
                     f'{self.config.telemetry_timeout:g} s)')
-        if self.estimate.fault:
+        if event == Event.ESTIMATE_FAULT:
             return f"the autopilot's position estimate is not believed: {self.estimate.fault}"
+        if event == Event.ARM_TIMEOUT:
+            return (f'arm not confirmed within {self.config.arm_timeout:g} s '
+                    f'({self.statustext or "no reason"})')
+        if event == Event.PARAMS_REFUSED:
+            return f'arm not sent: {self.param_error}'
+        if event == Event.LAND_TIMEOUT:
+            return f'LAND not shown within {machine.LAND_WAIT:g} s'
+        if event == Event.LAND_SHOWN:
+            return 'LAND shown'
         return ''
 
     def shutdown(self, now):
         """Run the failsafe at once (the caller is going away); send it a few times."""
-        if self.enabled or self.state in ('driving', 'holding', 'arming', 'landing'):
-            self._failsafe('shutdown', now)
-            if self.config.failsafe_action == 'land':
-                for _ in range(3):
-                    self.sender.land()
-            for _ in range(3):
-                self._release()
-        self.state = 'idle'
+        self._fire(Event.SHUTDOWN, now, 'shutdown')
 
     # ------------------------------------------------------------- internals
 
@@ -625,27 +669,65 @@ class Bridge:
     def _age(now, t):
         return math.inf if t is None else now - t
 
-    def _failsafe(self, reason, now, pilot=False):
-        """Stop driving: land (``failsafe_action`` land, armed) or release; ``pilot`` took over."""
-        was_driving = self.state in ('driving', 'holding', 'arming')
-        self.enabled = False
-        self.failsafe = reason
-        self.adapter.stop()
-        if not was_driving:
-            return
-        land = self.config.failsafe_action == 'land' and self.armed and not pilot
-        # after the pilot's switch or a LAND nothing asks for the mode of before
-        self._active.begin_release(self._mode_before if not (land or pilot) else None)
-        if land:
-            self.state = 'landing'
-            self._land_since = now
-            self._land_sent = None
-        else:
-            self._releasing(now)
+    def _fire(self, event, now, reason=''):
+        """
+        Carry out the table's row for ``event`` in the present state; return whether one ran.
 
-    def _releasing(self, now):
-        self.state = 'releasing'
-        self._release_until = now + self.config.release_duration
+        The one place the state changes: the row's action, the next state (a failsafe's
+        chosen by ``machine.failsafe_choice``), the timers of the state entered.
+        """
+        row = machine.row(self.state, event)
+        if row is None:
+            return False
+        before = self.state
+        after, chosen, ask_back = row.after[0], None, False
+        if row.action in (Action.STOP, Action.STOP_DISARM, Action.LAND_RELEASE):
+            chosen, ask_back = machine.failsafe_choice(self.config.failsafe_action,
+                                                       self.armed, event)
+            if len(row.after) > 1:
+                after = chosen
+        self.transition = Transition(now, before, event, after, reason)
+        self.state = after
+        if before == State.ARMING:
+            self._arm = None            # armed, or withdrawn: no arm command goes out after
+        if event in (Event.ARM_TIMEOUT, Event.PARAMS_REFUSED):
+            self.arm_error = reason
+        if after == State.LANDING and before != State.LANDING:
+            self._land_since, self._land_sent = now, None
+        if after == State.RELEASING and before != State.RELEASING:
+            self._release_until = now + self.config.release_duration
+        self._do(row.action, before, now, reason, ask_back, chosen == State.LANDING)
+        return True
+
+    def _do(self, action, before, now, reason, ask_back, land):
+        """Carry out a row's action (``machine.Action``)."""
+        if action == Action.ARM:
+            self._arm = (True, now, None)
+            self._arm_first_frame = None
+            self._active = self.sticks
+            self.arm_error = ''
+        elif action == Action.DISARM:
+            self._arm = (False, now, None)
+        elif action in (Action.STOP, Action.STOP_DISARM):
+            self.failsafe = reason
+            self.adapter.stop()
+            self._active.begin_release(self._mode_before if ask_back else None)
+            if action == Action.STOP_DISARM:
+                self._arm = (False, now, None)
+        elif action == Action.RELEASE:
+            self._active.begin_release(None)
+        elif action in (Action.LAND_RELEASE, Action.RELEASE_NOW):
+            self.failsafe = reason
+            if before in (State.ARMING, State.HOLDING, State.DRIVING):
+                self.adapter.stop()
+                self._active.begin_release(self._mode_before if ask_back else None)
+            if action == Action.LAND_RELEASE and land:
+                for _ in range(3):
+                    self.sender.land()
+            for _ in range(3):
+                self._release()
+        elif action == Action.DRIVE:
+            self._drive(now)
 
     def _request_streams(self, now):
         cfg = self.config
@@ -704,35 +786,26 @@ class Bridge:
                 self.target[0], self.target[1], name.encode('ascii'), -1))
 
     def _tick_arm(self, now):
+        """Send the pending arm (or disarm) command until the heartbeat shows it."""
         want, started, last = self._arm
         if want == self.armed:
             self._arm = None
-            if want:
-                self.state = 'holding'
             return
         if want and not self.params_ready:
             # The throttle minimum is the autopilot's RCn_MIN: nothing goes out before it
             # is read, and arm_timeout counts from then.
-            if self.param_error:
-                self._arm = None
-                self.failsafe = f'arm not sent: {self.param_error}'
-                self.state = 'idle'
-            else:
-                self._arm = (want, now, last)
+            self._arm = (want, now, last)
             return
-        if now - started > self.config.arm_timeout:
-            self._arm = None
-            self.failsafe = (f'{"arm" if want else "disarm"} not confirmed within '
-                             f'{self.config.arm_timeout:g} s ({self.statustext or "no reason"})')
-            if want:
-                self._active.begin_release(None)
-                self._releasing(now)
+        if not want and now - started > self.config.arm_timeout:
+            self._arm = None        # an arm's own timeout is the table's (ARM_TIMEOUT)
+            self.arm_error = (f'disarm not confirmed within {self.config.arm_timeout:g} s '
+                              f'({self.statustext or "no reason"})')
             return
         if want:    # let throttle-min sticks arrive first: ARM_SETTLE after the first
             first = self._arm_first_frame
-            if first is None or now - first < ARM_SETTLE:
+            if first is None or now - first < machine.ARM_SETTLE:
                 return
-        if last is None or now - last >= 0.5:
+        if last is None or now - last >= machine.ARM_RESEND:
             self.sender.command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if want else 0.0)
             self._arm = (want, started, now)
 
@@ -741,37 +814,28 @@ class Bridge:
             return NOTHING
         return self._active.release(self.custom_mode)
 
-    def _output(self, now, up):
+    def _output(self, now):
+        """Send what the state sends this tick (no transition is decided here)."""
         if self.target is None:
             return Sent('none', (), 'no vehicle yet')
         state = self.state
-        if state == 'driving':
+        if state == State.DRIVING:
             _, u1, u2 = self.command
             why = 'driving' if self._mode_confirmed else \
                 f'driving: {modes.mode_name(self.config.profile, self.path.drive_mode)} requested'
             return self.path.drive(now, u1, u2, why)
-        if state in ('arming', 'holding'):
-            if not up:
-                self._failsafe('link lost while armed and holding', now)
-                return self._output(now, up)
-            if state == 'arming' and not self.params_ready:
+        if state in (State.ARMING, State.HOLDING):
+            if state == State.ARMING and not self.params_ready:
                 return Sent('none', (), 'arming: waiting for the autopilot parameters')
-            if state == 'arming' and self._arm_first_frame is None:
+            if state == State.ARMING and self._arm_first_frame is None:
                 self._arm_first_frame = now
-            return self.sticks.throttle_min(state + ': throttle at minimum')
-        if state == 'landing':
-            landed = self.custom_mode == modes.land_mode(self.config.profile)
-            if landed or not self.armed or not up or now - self._land_since > LAND_WAIT:
-                self._releasing(now)
-                return self._output(now, up)
-            if self._land_sent is None or now - self._land_sent >= 0.25:
+            return self.sticks.throttle_min(f'{state}: throttle at minimum')
+        if state == State.LANDING:
+            if self._land_sent is None or now - self._land_sent >= machine.LAND_RESEND:
                 self.sender.land()
                 self._land_sent = now
             return self._active.hold_level(now)
-        if state == 'releasing':
-            if now > self._release_until:
-                self.state = 'idle'
-                return Sent('none', (), 'released')
+        if state == State.RELEASING:
             return self._release()
         return Sent('none', (), 'idle')
 
@@ -785,8 +849,10 @@ class Bridge:
             'armed': self.armed,
             'mode': modes.mode_name(cfg.profile, self.custom_mode),
             'enabled': self.enabled,
-            'override': self.state,
+            'state': str(self.state),
+            'transition': str(self.transition or ''),
             'failsafe': self.failsafe or '',
+            'arm_error': self.arm_error,
             'failsafe_action': cfg.failsafe_action,
             'command_age': self._age(now, self.command[0] if self.command else None),
             'command_gap_max': self.command_gap_max,

@@ -114,7 +114,7 @@ class Flight:
             self.exchange(t)
             bridge.tick(t)
             if what == 'armed' and bridge.state == 'releasing':
-                raise HandshakeError(f'arming failed: {bridge.failsafe}')
+                raise HandshakeError(f'arming failed: {bridge.arm_error}')
 
     def connect(self, timeout, flight_mode=None):
         """Wait for heartbeat, telemetry, parameters and (if given) the flight mode."""

@@ -14,9 +14,9 @@
 
 """The attitude-target interface: its encoder and the bridge's state machine around it."""
 
-import importlib.util
 import math
 import pathlib
+import sys
 
 from hypothesis import given, settings, strategies as st
 from pvtol_bridge import attitude_target as target
@@ -24,18 +24,9 @@ from pvtol_control.nodes.paramspec import ParamError
 import pytest
 
 
-def _sibling(name):
-    """Import a module beside this file (the tests run with --import-mode=importlib)."""
-    spec = importlib.util.spec_from_file_location(
-        f'pvtol_bridge_{name}', pathlib.Path(__file__).with_name(f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
-
-_core_tests = _sibling('test_core')      # its fake link and message builders
-G, heartbeat, make = _core_tests.G, _core_tests.heartbeat, _core_tests.make
-param_value, telemetry = _core_tests.param_value, _core_tests.telemetry
+from bridge_fakes import G, heartbeat, make, param_value, telemetry  # noqa: E402, I100, I202
 
 #: What ArduCopter answers for the parameters the bridge reads (its defaults).
 AUTOPILOT = {'MOT_THST_HOVER': 0.35, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0,

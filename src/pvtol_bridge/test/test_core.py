@@ -19,123 +19,20 @@ Time is an argument, so none of these tests sleeps.
 """
 
 import math
-import os
+from pathlib import Path
+import sys
 
-from pvtol_bridge.core import Bridge, configs_from_params, ProbeInput
+from pvtol_bridge.core import configs_from_params, ProbeInput
 from pvtol_bridge.link import LinkError, load_signing_key
 from pvtol_bridge.rc_override import release_frame
 from pvtol_control.nodes.paramspec import ParamError
 import pytest
 
-os.environ.setdefault('MAVLINK20', '1')
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
-
-G = 9.80665
-
-
-class FakeLink:
-    """Records what the bridge sends; delivers what the test queues."""
-
-    def __init__(self):
-        self.sent = []
-        self.inbox = []
-        self.pinned = None
-
-    def send(self, message):
-        self.sent.append(message)
-
-    def receive(self):
-        out, self.inbox = self.inbox, []
-        return out
-
-    def pin(self, address):
-        self.pinned = address
-
-    def of(self, kind):
-        return [m for m in self.sent if m.get_type() == kind]
-
-
-def wire(message, system=1, component=1):
-    """Pack ``message`` as sent by ``system`` and parse it back (so the header is real)."""
-    tx = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
-    rx = mavlink.MAVLink(None)
-    return rx.parse_buffer(message.pack(tx))[0]
-
-
-def heartbeat(armed=False, mode=0, system=1):
-    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (128 if armed else 0)
-    return wire(mavlink.MAVLink_heartbeat_message(
-        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, mode, 4, 3),
-        system)
-
-
-def attitude(pitch=0.0, rate=0.0, yaw=0.0, roll=0.0, system=1):
-    return wire(mavlink.MAVLink_attitude_message(0, roll, pitch, yaw, 0.0, rate, 0.0), system)
-
-
-def position(n, e, d, vn=0.0, ve=0.0, vd=0.0, system=1):
-    return wire(mavlink.MAVLink_local_position_ned_message(0, n, e, d, vn, ve, vd), system)
-
-
-def param_value(name, value, system=1):
-    return wire(mavlink.MAVLink_param_value_message(name.encode(), value, 9, 30, 0), system)
-
-
-def make(**kw):
-    """Return a bridge built from parameters (the autopilot's not read unless asked)."""
-    kw.setdefault('autopilot_params', 'configured')
-    config, adapter, values = configs_from_params(kw)
-    link = FakeLink()
-    return Bridge(config, adapter, link, values), link
-
-
-def telemetry(t, pitch=0.0, yaw=0.0, down=0.0, vd=0.0, armed=None, mode=0):
-    """Queue ATTITUDE and LOCAL_POSITION_NED (and a heartbeat) as received at ``t``."""
-    inbox = [(attitude(pitch, yaw=yaw), None), (position(0.0, 0.0, down, vd=vd), None)]
-    if armed is not None:
-        inbox.insert(0, (heartbeat(armed=armed, mode=mode), None))
-    return inbox
-
-
-def flying(mode=0, **kw):
-    """Return a bridge that has locked, armed (on the ground) and enabled at t = 1.0."""
-    bridge, link = make(**kw)
-    link.inbox = [(heartbeat(mode=mode), ('127.0.0.1', 5760))] + telemetry(0.0)
-    bridge.poll(0.0)
-    assert bridge.request_arm(True, 0.0)[0]
-    for i in range(6):
-        bridge.tick(0.05 * i)
-    link.inbox = telemetry(0.3, armed=True, mode=mode)
-    bridge.poll(0.3)
-    bridge.tick(0.3)
-    assert bridge.state == 'holding'
-    for i in range(7, 21):                  # the bridge runs at 20 Hz up to the enable
-        link.inbox = telemetry(0.05 * i)
-        bridge.poll(0.05 * i)
-        bridge.tick(0.05 * i)
-    bridge.set_command(1.0, G, 0.0)
-    ok, why = bridge.request_enable(True, 1.0)
-    assert ok, why
-    link.sent.clear()
-    return bridge, link
-
-
-def run(bridge, link, t0, t1, command=None):
-    """Run the bridge at 20 Hz from ``t0`` to ``t1`` with fresh telemetry; return the last."""
-    sent, t = None, t0
-    while t <= t1 + 1e-9:
-        link.inbox = telemetry(t)
-        bridge.poll(t)
-        if command is not None:
-            bridge.set_command(t, *command)
-        sent = bridge.tick(t)
-        t += 0.05
-    return sent
-
-
-def values_of(frame):
-    return [getattr(frame, f'chan{i}_raw') for i in range(1, 19)]
+from bridge_fakes import (  # noqa: E402, I100
+    attitude, flying, G, heartbeat, make, mavlink, param_value, position, run,
+    telemetry, values_of, wire)
 
 
 def test_locks_on_the_first_vehicle_heartbeat_and_ignores_other_systems():
@@ -524,7 +421,7 @@ def test_arming_is_refused_with_the_reason_when_the_parameters_never_came():
         link.inbox = [(heartbeat(), None)]
         bridge.poll(0.05 * i)
         bridge.tick(0.05 * i)
-    assert bridge.state == 'idle' and 'MOT_THST_HOVER' in bridge.failsafe
+    assert bridge.state == 'idle' and 'MOT_THST_HOVER' in bridge.arm_error
     assert link.of('RC_CHANNELS_OVERRIDE') == []
     assert all(m.command != 400 for m in link.of('COMMAND_LONG'))
     ok, why = bridge.request_arm(True, 1.5)

@@ -21,10 +21,10 @@ bytewise; the sticks held while LAND is asked; the MANUAL_CONTROL kept alive bes
 OFFBOARD's setpoints.  Time is an argument, nothing sleeps.
 """
 
-import importlib.util
 import os
 import pathlib
 import struct
+import sys
 
 from pvtol_bridge import autopilot
 from pvtol_bridge.core import Bridge, configs_from_params
@@ -36,17 +36,9 @@ os.environ.setdefault('MAVLINK20', '1')
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
 
 
-def _sibling(name):
-    """Import a module beside this file (the tests run with --import-mode=importlib)."""
-    spec = importlib.util.spec_from_file_location(
-        f'pvtol_bridge_{name}', pathlib.Path(__file__).with_name(f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
-
-_core_tests = _sibling('test_core')      # its fake link and message builders
-FakeLink, G, wire = _core_tests.FakeLink, _core_tests.G, _core_tests.wire
+from bridge_fakes import FakeLink, G, wire  # noqa: E402, I100, I202
 
 STABILIZED, ACRO, OFFBOARD = 7 << 16, 5 << 16, 6 << 16
 #: What PX4 SITL (main of 2026-03-02) answered, with its PARAM_VALUE types.

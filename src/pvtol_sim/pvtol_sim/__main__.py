@@ -157,7 +157,7 @@ def _progress(t, bridge, now):
         s = bridge.status(now)
         p = bridge.position
         z = -p.down if p else math.nan
-        _log(f't {t:5.1f} s  z {z:6.2f} m  {s["override"]}  hover {s["hover_phase"]} '
+        _log(f't {t:5.1f} s  z {z:6.2f} m  {s["state"]}  hover {s["hover_phase"]} '
              f'{s["hover_estimate"]:.4f}')
 
 

@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 # with ROS's python instead: python3 -m pytest (see the README).
 RUN := env -u PYTHONPATH $(PY)
 
-.PHONY: demo test bench bench-ros stress lint clean
+.PHONY: demo test bench bench-ros stress lint mutation clean
 
 $(STAMP): requirements-dev.txt src/pvtol_control/setup.py src/pvtol_sim/setup.py src/pvtol_bridge/setup.py
 	env -u PYTHONPATH $(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ stress: $(STAMP)
 # them it says why and exits 0.
 bench-ros:
 	$(PYTHON) bench/ros_bench.py
+
+# Mutation testing of the bridge's transition table (machine.py; a minute): the score and
+# every survivor; exits 1 below 95 %.  MODULES=core.py (or several) mutates others.
+mutation: $(STAMP)
+	$(RUN) tools/mutation.py $(MODULES)
 
 lint: $(STAMP)
 	$(RUN) -m flake8

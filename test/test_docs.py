@@ -536,3 +536,14 @@ def test_the_two_commands_are_on_the_first_screen():
     for target in ('demo', 'test'):
         assert ['make', target] in first, (
             f'make {target} is not in the first {FIRST_SCREEN} lines of README.md')
+
+
+def test_the_bridges_transition_table_in_the_docs_is_the_codes():
+    from pvtol_bridge import machine
+    text = (ROOT / 'docs' / 'bridge.md').read_text(encoding='utf-8')
+    found = re.search(r'<!-- machine\.diagram\(\) begins -->\n(.*?)\n<!-- machine\.diagram\(\) '
+                      r'ends -->', text, re.S)
+    assert found, 'docs/bridge.md has no generated transition table'
+    assert found.group(1) == machine.diagram(), (
+        'docs/bridge.md differs from machine.diagram(): paste its output between the markers')
+    assert len(found.group(1).splitlines()) == len(machine.ROWS) + 2

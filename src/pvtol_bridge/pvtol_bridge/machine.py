@@ -301,12 +301,3 @@ def diagram():
         nxt = ' or '.join(str(s) for s in r.after)
         lines.append(f'| {r.state} | {r.event} | {nxt} | {r.action} | {r.why} |')
     return '\n'.join(lines)
-
-
-def mermaid():
-    """Return the table as a Mermaid state diagram (one edge per row)."""
-    lines = ['stateDiagram-v2', '    [*] --> idle']
-    for r in ROWS:
-        for s in r.after:
-            lines.append(f'    {r.state} --> {s}: {r.event}')
-    return '\n'.join(lines)

@@ -42,11 +42,16 @@ def test_flake8_with_ament_rules():
 
 # ament_pep257's "ament" convention: pydocstyle with exactly these codes ignored.
 AMENT_PEP257_IGNORE = 'D100,D101,D102,D103,D104,D105,D106,D107,D203,D212,D404'
+# ament_pep257 (Jazzy) calls pydocstyle's check() with the codes and ignore_decorators
+# only, so no decorator counts as a property there: a @property's docstring must be in
+# the imperative mood too (D401).  pydocstyle's own default exempts them, which let two
+# D401 through that colcon test found.  A name no decorator has turns the exemption off.
+NO_PROPERTY_DECORATORS = '--property-decorators=__ament_pep257_has_none__'
 
 
 def test_pydocstyle_with_ament_pep257_rules():
     result = subprocess.run([sys.executable, '-m', 'pydocstyle', f'--ignore={AMENT_PEP257_IGNORE}',
-                             *map(str, python_files())],
+                             NO_PROPERTY_DECORATORS, *map(str, python_files())],
                             cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 

@@ -202,7 +202,7 @@ class ManualControl(StickPath):
 
     @property
     def curve(self):
-        """The adapter's throttle is the thrust itself: this path turns it into z."""
+        """Return a linear curve: the adapter's throttle is the thrust, turned into z here."""
         m = self.vehicle.config.mapping
         return rc_mapping.RcMapping(m.throttle, m.pitch, m.roll, m.hover_throttle, 'linear')
 

@@ -196,7 +196,7 @@ class TickInput:
 
     @property
     def full_takes(self):
-        """Takes that found the queue full (only then can a message have been lost)."""
+        """Count the takes that found the queue full (only then can one have been lost)."""
         return self.losses.full_takes + self.queue.full_takes
 
 

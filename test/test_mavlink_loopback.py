@@ -86,7 +86,7 @@ def run_until(bridge, vehicle, t, stop, done, command=True, realtime=False, u1=1
 
 def armed_and_enabled(bridge, vehicle, realtime=False):
     t = run_until(bridge, vehicle, 0.0, 5.0, lambda t: bridge.link_up(t)
-                  and bridge.telemetry_fresh(t) and bridge.params_ready, realtime=realtime)
+                  and bridge.telemetry_fresh(t) and bridge.checked, realtime=realtime)
     assert bridge.request_arm(True, t)[0]
     t = run_until(bridge, vehicle, t, 10.0, lambda t: bridge.state == 'holding',
                   realtime=realtime)

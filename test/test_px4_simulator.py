@@ -293,7 +293,10 @@ def test_px4s_velocity_error_pushes_it_across_without_the_velocity_window():
 @pytest.mark.parametrize('wrong', [-0.15, 0.15])
 def test_offboard_flies_the_acceptance_with_mpc_thr_hover_wrong(mapping, wrong):
     hover_param = SIH_HOVER * (1.0 + wrong)
-    values = sih_calibration(command_interface='attitude_target', pitch_mapping=mapping)
+    # PX4 as it boots: its COM_OBL_RC_ACT 0 (Position) blocks OFFBOARD in the preflight
+    # check (test_preflight_vehicle); here the bridge's own flight, the finding reported
+    values = sih_calibration(command_interface='attitude_target', pitch_mapping=mapping,
+                             preflight='warn')
     figures, rows, bridge, vehicle = fly(values, {'autopilot': 'px4',
                                                   'mpc_thr_hover': hover_param})
     print(f'px4 OFFBOARD {mapping} MPC_THR_HOVER {hover_param:.3f}:',
@@ -309,8 +312,8 @@ def test_offboard_flies_the_acceptance_with_mpc_thr_hover_wrong(mapping, wrong):
 
 @pytest.mark.parametrize('interface', ['rc_override', 'attitude_target'])
 def test_commands_stop_and_px4_is_in_auto_land_within_half_a_second(interface):
-    bridge, vehicle = _loopback.pair({'autopilot': 'px4'}, dict(
-        sih_calibration(command_interface=interface), url='udpin:127.0.0.1:0'))
+    bridge, vehicle = _loopback.pair({'autopilot': 'px4'}, dict(    # (preflight: as above)
+        sih_calibration(command_interface=interface, preflight='warn'), url='udpin:127.0.0.1:0'))
     try:
         t = _loopback.armed_and_enabled(bridge, vehicle)
         t = _loopback.run_until(bridge, vehicle, t, t + 30.0,

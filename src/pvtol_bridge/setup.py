@@ -35,6 +35,7 @@ setup(
         'console_scripts': [
             'bridge = pvtol_bridge.bridge_node:main',
             'calibrate = pvtol_bridge.calibrate:main',
+            'preflight = pvtol_bridge.preflight_cmd:main',
         ],
     },
 )

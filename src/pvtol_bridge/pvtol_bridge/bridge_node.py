@@ -46,6 +46,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, PoseStamped
+from pvtol_bridge import preflight
 from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.link import LinkError, load_signing_key, MavlinkLink
 from pvtol_bridge.machine import Event
@@ -99,6 +100,7 @@ class BridgeNode(Node):
         self.create_service(SetBool, '~/arm', self._on_arm)
         self._last_diag = 0.0
         self._failsafe_logged = None
+        self._preflight_logged = False
         self._wind_limited_logged = False
         self._pose_cdr = cdr.PoseStampedEncoder('world')
         self._imu_cdr = cdr.ImuEncoder(                               # not measured
@@ -178,6 +180,21 @@ class BridgeNode(Node):
             else:
                 self.imu_pub.publish(self._imu(sample, stamp_ns))
 
+    def _log_preflight(self, findings):
+        """Log the preflight check's findings once: blocking as errors, warnings as warnings."""
+        log = self.get_logger()
+        for finding in findings:
+            if finding.severity == preflight.BLOCK:
+                log.error(f'preflight: {preflight.text(finding)}')
+            elif finding.severity == preflight.WARN:
+                log.warning(f'preflight: {preflight.text(finding)}')
+        blocks = preflight.blocking(findings)
+        if not blocks:
+            log.info(f'preflight: nothing blocks a flight ({len(findings)} settings checked)')
+        elif self.core.config.preflight == 'enforce':
+            log.error(f'preflight: enable refused until {len(blocks)} setting(s) are fixed '
+                      '(python -m pvtol_bridge.preflight --apply)')
+
     def _on_tick(self):
         now = time.monotonic()
         commands = self._take_commands(now)
@@ -186,10 +203,14 @@ class BridgeNode(Node):
                 self.core.set_command(arrival, accel_z, pitch_accel)
             sent = self.core.tick(now)
             failsafe, transition = self.core.failsafe, self.core.transition
+            findings = self.core.preflight
             status = None
             if now - self._last_diag >= 1.0 or sent.kind == 'release':
                 self._last_diag = now
                 status = self.core.status(now)
+        if findings is not None and not self._preflight_logged:
+            self._preflight_logged = True
+            self._log_preflight(findings)
         if failsafe != self._failsafe_logged:
             # Any source (watchdog, link, the pilot's mode switch); a disable is logged
             # by its service.

@@ -67,7 +67,7 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from pvtol_bridge import autopilot, machine, modes
+from pvtol_bridge import autopilot, machine, modes, preflight
 from pvtol_bridge.adapter import AdapterConfig, VehicleAdapter
 from pvtol_bridge.attitude import DIRECT
 from pvtol_bridge.attitude_target import AttitudeTargetPath
@@ -75,7 +75,7 @@ from pvtol_bridge.consistency import EstimateCheck
 from pvtol_bridge.machine import Action, Event, State
 from pvtol_bridge.manual_control import ManualControl
 from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, COMMAND_INTERFACES
-from pvtol_bridge.params import FAILSAFE_ACTIONS, PROFILES
+from pvtol_bridge.params import FAILSAFE_ACTIONS, PREFLIGHT_MODES, PROFILES
 from pvtol_bridge.rc_override import RcOverride
 from pvtol_bridge.sender import mavlink, NOTHING, Sender, Sent
 from pvtol_control.core import frames
@@ -114,6 +114,8 @@ class BridgeConfig:
     autopilot_params: str = _DEFAULT['autopilot_params']
     param_timeout: float = _DEFAULT['param_timeout']
     estimate_jump_limit: float = _DEFAULT['estimate_jump_limit']
+    preflight: str = _DEFAULT['preflight']
+    safety_pilot: str = _DEFAULT['safety_pilot']
 
     def __post_init__(self):
         """Refuse settings outside the known choices."""
@@ -125,6 +127,8 @@ class BridgeConfig:
         if self.autopilot_params not in AUTOPILOT_PARAMS:
             raise ParamError(f'autopilot_params {self.autopilot_params!r} not in '
                              f'{AUTOPILOT_PARAMS}')
+        if self.preflight not in PREFLIGHT_MODES:
+            raise ParamError(f'preflight {self.preflight!r} not in {PREFLIGHT_MODES}')
         if self.command_interface not in COMMAND_INTERFACES:
             raise ParamError(f'command_interface {self.command_interface!r} not in '
                              f'{COMMAND_INTERFACES}')
@@ -218,6 +222,12 @@ class Bridge:
         self.param_changes = []        #: (bridge name, configured, autopilot's)
         self.param_error = ''
         self._params_wanted = autopilot.wanted(config.profile, self.values)
+        #: the preflight check's view of the bridge, and the names it reads with them
+        self._preflight_options = preflight.Options.from_values(
+            self.values, config.safety_pilot, self.values['angle_max'])
+        self._preflight_wanted = preflight.names(config.profile, self._preflight_options) \
+            if config.autopilot_params == 'read' else ()
+        self.preflight = None          #: the preflight check's findings, once run
         self._params_since = None
         self._params_asked = None
         self._params_applied = False
@@ -306,6 +316,11 @@ class Bridge:
     def params_ready(self):
         """Whether the autopilot's parameters are in force (or not wanted)."""
         return self.config.autopilot_params == 'configured' or self._params_applied
+
+    @property
+    def checked(self):
+        """Whether the parameters are in force and the preflight check has run (if wanted)."""
+        return self.params_ready and (not self._preflight_wanted or self.preflight is not None)
 
     def link_up(self, now):
         """Whether a heartbeat of the locked vehicle arrived within ``link_timeout``."""
@@ -450,7 +465,7 @@ class Bridge:
         if isinstance(name, bytes):
             name = name.decode('ascii', errors='replace')
         name = name.rstrip('\x00')
-        if name not in self._params_wanted:
+        if name not in self._params_wanted and name not in self._preflight_wanted:
             return
         value = autopilot.decode(self.config.profile, msg.param_value, msg.param_type)
         if math.isfinite(value):
@@ -513,10 +528,32 @@ class Bridge:
             return self.param_error
         if not self.params_ready:
             return f'autopilot parameters not read yet ({self._params_missing()})'
+        if self._preflight_wanted and self.config.preflight == 'enforce':
+            if self.preflight is None:
+                waiting = preflight.missing(self.config.profile, self._preflight_options,
+                                            self.params_read)
+                return (f'the preflight check has not run yet (waiting for {len(waiting)} '
+                        'autopilot parameters)')
+            why = preflight.refusal(self.preflight)
+            if why:
+                return (f'{why} (run python -m pvtol_bridge.preflight --apply, or set '
+                        'preflight: warn)')
         if machine.row(self.state, Event.ENABLE) is None:
             return (f'the bridge is {self.state}: LAND was asked (a new enable once LAND '
                     'shows and the release begins, or the vehicle is back in a pilot mode)')
         return self.path.refusal(self.custom_mode, self.params_read)
+
+    def _preflight_summary(self):
+        """Return the preflight check's verdict in a few words, for /diagnostics."""
+        if not self._preflight_wanted:
+            return 'not run (autopilot_params: configured)'
+        if self.preflight is None:
+            return 'waiting for the autopilot parameters'
+        blocks = len(preflight.blocking(self.preflight))
+        warns = sum(f.severity == preflight.WARN for f in self.preflight)
+        verdict = 'blocks enable' if blocks and self.config.preflight == 'enforce' else (
+            'would block' if blocks else 'ok')
+        return f'{verdict}: {blocks} blocking, {warns} warnings ({self.config.preflight})'
 
     def _params_missing(self):
         missing = [n for n in self._params_wanted if n not in self.params_read]
@@ -755,10 +792,16 @@ class Bridge:
             self.sender.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1.0e6 / rate)
 
     def _request_params(self, now):
-        if self.config.autopilot_params != 'read' or self._params_applied or self.param_error:
+        if self.config.autopilot_params != 'read' or self.param_error:
             return
+        if self._params_applied and self.checked:
+            return
+        checks = [] if self.preflight is not None else list(preflight.missing(
+            self.config.profile, self._preflight_options, self.params_read))
         missing = [n for n in self._params_wanted if n not in self.params_read]
-        if not missing:
+        if self._params_applied:
+            missing = []
+        elif not missing:
             try:
                 merged, self.param_changes = autopilot.apply(
                     self.config.profile, BRIDGE_PARAMS, self.values, self.params_read)
@@ -770,20 +813,31 @@ class Bridge:
             self.adapter.configure(adapter)
             self.adapter.hover.seed = self.values['hover_seed'] or adapter.mapping.hover_throttle
             self._params_applied = True
+        if self._params_applied and not checks:
+            self._run_preflight()
             return
         if self._params_since is None:
             self._params_since = now
         if now - self._params_since > self.config.param_timeout:
-            self.param_error = (f'the autopilot did not send {", ".join(missing)} within '
-                                f'{self.config.param_timeout:g} s (autopilot_params: '
-                                'configured uses the params file instead)')
+            if missing:
+                self.param_error = (f'the autopilot did not send {", ".join(missing)} within '
+                                    f'{self.config.param_timeout:g} s (autopilot_params: '
+                                    'configured uses the params file instead)')
+            elif self._params_applied:
+                self._run_preflight()   # what never came is a finding of its own
             return
         if self._params_asked is not None and now - self._params_asked < PARAM_RETRY:
             return
         self._params_asked = now
-        for name in missing:
+        for name in missing + checks:
             self.sender.send(mavlink.MAVLink_param_request_read_message(
                 self.target[0], self.target[1], name.encode('ascii'), -1))
+
+    def _run_preflight(self):
+        """Judge the autopilot's settings the bridge's safety rests on (``preflight``)."""
+        # armed=False: the bridge writes no fix, so the check's armed warning is not its
+        self.preflight = preflight.check(self.config.profile, self.params_read,
+                                         self._preflight_options, armed=False)
 
     def _tick_arm(self, now):
         """Send the pending arm (or disarm) command until the heartbeat shows it."""
@@ -881,6 +935,10 @@ class Bridge:
             if self.telemetry.boot_clock.offset is not None else math.nan,
             'boot_clock_reboots': self.telemetry.boot_clock.reboots,
             'estimate_gap_max': self.estimate.worst,
+            'preflight': self._preflight_summary(),
         }
+        for finding in self.preflight or ():
+            if finding.severity != preflight.OK:
+                status[f'preflight_{finding.name}'] = preflight.text(finding)
         status.update(self.adapter.status(now))
         return status

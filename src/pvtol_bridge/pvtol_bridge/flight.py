@@ -123,8 +123,8 @@ class Flight:
         self.handshake('telemetry (ATTITUDE and LOCAL_POSITION_NED)',
                        lambda t: self.pose is not None and self.imu is not None
                        and bridge.telemetry_fresh(t), timeout)
-        self.handshake('autopilot parameters',
-                       lambda t: bridge.params_ready or bool(bridge.param_error), timeout)
+        self.handshake('autopilot parameters (and the preflight check)',
+                       lambda t: bridge.checked or bool(bridge.param_error), timeout)
         if bridge.param_error:
             raise HandshakeError(bridge.param_error)
         if flight_mode is not None:

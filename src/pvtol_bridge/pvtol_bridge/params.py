@@ -47,6 +47,8 @@ THROTTLE_CURVES = ('ardupilot', 'px4', 'linear')
 PITCH_MAPPINGS = ('auto', 'angle', 'rate', 'direct')
 FAILSAFE_ACTIONS = ('land', 'release')
 AUTOPILOT_PARAMS = ('read', 'configured')
+PREFLIGHT_MODES = ('enforce', 'warn')
+SAFETY_PILOTS = ('absent', 'present')
 COMMAND_INTERFACES = ('rc_override', 'attitude_target')
 
 
@@ -238,6 +240,15 @@ BRIDGE_PARAMS = (
               choices=AUTOPILOT_PARAMS),
     ParamSpec('param_timeout', 10.0, 'give up reading the autopilot parameters after this '
               'long: enable is refused, saying which are missing [s]', 1.0, 120.0),
+    ParamSpec('preflight', 'enforce',
+              'with autopilot_params read, the preflight check (pvtol_bridge.preflight) runs '
+              'on the parameters read: enforce refuses enable on a blocking finding, warn only '
+              'reports (/diagnostics preflight_*); every finding is on /diagnostics either way',
+              read_only=True, choices=PREFLIGHT_MODES),
+    ParamSpec('safety_pilot', 'absent',
+              'absent: nobody holds the radio, so the autopilot must land by itself when the '
+              'bridge stops; present: a safety pilot holds it (the preflight check judges '
+              'the autopilot settings for that case)', read_only=True, choices=SAFETY_PILOTS),
     ParamSpec('signing_key_file', '',
               'MAVLink 2 signing key file (64 hex digits or a passphrase); empty: off',
               read_only=True),

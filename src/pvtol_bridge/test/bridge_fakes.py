@@ -80,8 +80,14 @@ def param_value(name, value, system=1):
 
 
 def make(**kw):
-    """Return a bridge built from parameters (the autopilot's not read unless asked)."""
+    """
+    Return a bridge built from parameters (the autopilot's not read unless asked).
+
+    The preflight check only reports (``preflight: warn``) unless asked: the fakes answer
+    the bridge's own parameters, not the check's (test_core tests the check's refusal).
+    """
     kw.setdefault('autopilot_params', 'configured')
+    kw.setdefault('preflight', 'warn')
     config, adapter, values = configs_from_params(kw)
     link = FakeLink()
     return Bridge(config, adapter, link, values), link
@@ -140,3 +146,35 @@ def run(bridge, link, t0, t1, command=None):
 
 def values_of(frame):
     return [getattr(frame, f'chan{i}_raw') for i in range(1, 19)]
+
+
+#: What ArduCopter answers for the parameters the bridge reads (its defaults).
+ARDUCOPTER_READ = {
+    'MOT_THST_HOVER': 0.35, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0, 'ACRO_RP_RATE': 360.0,
+    'ACRO_RP_EXPO': 0.3, 'ACRO_BAL_PITCH': 1.0, 'ACRO_TRAINER': 2.0, 'ACRO_THR_MID': 0.0,
+    'RC3_MIN': 1100.0, 'RC3_MAX': 1900.0, 'RC3_DZ': 30.0, 'RC3_REVERSED': 0.0,
+    'GUID_OPTIONS': 8.0, 'GUID_TIMEOUT': 3.0}
+for _n in (1, 2):
+    ARDUCOPTER_READ.update({f'RC{_n}_MIN': 1100.0, f'RC{_n}_TRIM': 1500.0,
+                            f'RC{_n}_MAX': 1900.0, f'RC{_n}_DZ': 20.0,
+                            f'RC{_n}_REVERSED': 0.0})
+
+#: ArduCopter SITL 4.7 with copter.parm: what the check reads (pilot absent, RC override).
+COPTER_PARM = {'MAV_GCS_SYSID': 255, 'RC_OVERRIDE_TIME': 3.0, 'RC_OPTIONS': 32,
+               'FS_GCS_ENABLE': 0, 'FS_GCS_TIMEOUT': 5.0, 'FS_OPTIONS': 16, 'FS_THR_ENABLE': 1,
+               'FLTMODE_CH': 5, 'FLTMODE1': 7, 'FLTMODE2': 9, 'FLTMODE3': 6, 'FLTMODE4': 3,
+               'FLTMODE5': 5, 'FLTMODE6': 0, 'RCMAP_ROLL': 1, 'RCMAP_PITCH': 2,
+               'RCMAP_THROTTLE': 3, 'ANGLE_MAX': 3000.0, 'GUID_OPTIONS': 0,
+               'GUID_TIMEOUT': 3.0, 'VISO_TYPE': 0, 'EK3_SRC1_POSXY': 3, 'EK3_SRC1_VELXY': 3,
+               'EK3_SRC1_POSZ': 1, 'EK3_SRC1_YAW': 1, 'GPS1_TYPE': 1}
+for _n in (1, 2, 3):
+    COPTER_PARM.update({f'RC{_n}_MIN': 1000.0, f'RC{_n}_TRIM': 1500.0, f'RC{_n}_MAX': 2000.0,
+                        f'RC{_n}_DZ': 30.0 if _n == 3 else 20.0, f'RC{_n}_REVERSED': 0.0})
+#: What --apply writes to it (pilot absent): the GCS failsafe lands before the sticks expire.
+FIXES = {'FS_GCS_ENABLE': 5, 'FS_GCS_TIMEOUT': 2.0, 'FS_OPTIONS': 0, 'FS_THR_ENABLE': 3}
+FIXED = dict(COPTER_PARM, **FIXES)
+#: PX4 SITL (main, 2026-03-02) as it boots, what the preflight check reads: rcS sets
+#: COM_RC_IN_MODE 1.
+PX4_BOOT = {'COM_RC_IN_MODE': 1, 'COM_RC_LOSS_T': 0.5, 'NAV_RCL_ACT': 2, 'MPC_MAN_TILT_MAX': 35.0,
+            'COM_OF_LOSS_T': 1.0, 'COM_OBL_RC_ACT': 0, 'MAV_FWDEXTSP': 1, 'COM_RCL_EXCEPT': 0,
+            'EKF2_EV_CTRL': 0, 'EKF2_HGT_REF': 1, 'EKF2_EV_DELAY': 0.0, 'EKF2_GPS_CTRL': 7}

@@ -26,23 +26,15 @@ import pytest
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
-from bridge_fakes import G, heartbeat, make, param_value, telemetry  # noqa: E402, I100, I202
-
-#: What ArduCopter answers for the parameters the bridge reads (its defaults).
-AUTOPILOT = {'MOT_THST_HOVER': 0.35, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0,
-             'ACRO_RP_RATE': 360.0, 'ACRO_RP_EXPO': 0.3, 'ACRO_BAL_PITCH': 1.0,
-             'ACRO_TRAINER': 2.0, 'ACRO_THR_MID': 0.0, 'RC3_MIN': 1100.0, 'RC3_MAX': 1900.0,
-             'RC3_DZ': 30.0, 'RC3_REVERSED': 0.0, 'GUID_OPTIONS': 8.0, 'GUID_TIMEOUT': 3.0}
-for _n in (1, 2):
-    AUTOPILOT.update({f'RC{_n}_MIN': 1100.0, f'RC{_n}_TRIM': 1500.0, f'RC{_n}_MAX': 1900.0,
-                      f'RC{_n}_DZ': 20.0, f'RC{_n}_REVERSED': 0.0})
+from bridge_fakes import (  # noqa: E402, I100, I202
+    ARDUCOPTER_READ, G, heartbeat, make, param_value, telemetry)
 
 
 def connected(guid_options=8.0, mode=0, **kw):
     """Return a bridge for attitude targets, its parameters read, armed in ``mode``."""
     kw.setdefault('autopilot_params', 'read')
     bridge, link = make(command_interface='attitude_target', **kw)
-    read = dict(AUTOPILOT, GUID_OPTIONS=guid_options)
+    read = dict(ARDUCOPTER_READ, GUID_OPTIONS=guid_options)
     link.inbox = [(heartbeat(armed=True, mode=mode), ('127.0.0.1', 5760))] + telemetry(0.0) \
         + [(param_value(name, value), None) for name, value in read.items()]
     bridge.poll(0.0)

@@ -31,8 +31,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bridge_fakes import (  # noqa: E402, I100
-    attitude, flying, G, heartbeat, make, mavlink, param_value, position, run,
-    telemetry, values_of, wire)
+    ARDUCOPTER_READ, attitude, COPTER_PARM, FIXES, flying, G, heartbeat, make, mavlink,
+    param_value, position, run, telemetry, values_of, wire)
 
 
 def test_locks_on_the_first_vehicle_heartbeat_and_ignores_other_systems():
@@ -608,3 +608,71 @@ def test_a_position_that_leaves_its_velocity_behind_stops_the_bridge_and_refuses
     ok, why = bridge.request_enable(True, t)
     assert not ok and 'not believed' in why
     assert bridge.status(t)['estimate_gap_max'] > 1.0          # on /diagnostics
+
+
+def read_bridge(answers, **kw):
+    """Return a bridge (preflight enforced) whose autopilot answered ``answers``, armed."""
+    kw.setdefault('preflight', 'enforce')
+    bridge, link = make(autopilot_params='read', param_timeout=2.0, **kw)
+    link.inbox = [(heartbeat(armed=True), ('127.0.0.1', 5760))] + telemetry(0.0) \
+        + [(param_value(n, v), None) for n, v in answers.items()]
+    bridge.poll(0.0)
+    for i in range(1, 11):
+        t = 0.05 * i
+        link.inbox = telemetry(t)
+        bridge.poll(t)
+        bridge.set_command(t, G, 0.0)
+        bridge.tick(t)
+    return bridge, link
+
+
+def test_the_preflight_check_refuses_enable_on_copter_parm_and_says_why():
+    bridge, link = read_bridge(dict(ARDUCOPTER_READ, **COPTER_PARM))
+    assert bridge.params_ready and bridge.preflight is not None
+    ok, why = bridge.request_enable(True, 0.5)
+    assert not ok and not bridge.enabled
+    for name in ('RC_OVERRIDE_TIME', 'FS_GCS_ENABLE', 'FS_OPTIONS'):
+        assert f'preflight: {name}' in why
+    assert 'preflight --apply' in why
+    status = bridge.status(0.5)
+    assert status['preflight'] == 'blocks enable: 3 blocking, 2 warnings (enforce)'
+    assert status['preflight_FS_GCS_ENABLE'].startswith('block: FS_GCS_ENABLE 0')
+    assert status['preflight_FS_GCS_TIMEOUT'].startswith('warn: ')
+
+
+def test_the_preflight_check_passes_the_fixed_settings_and_warn_only_reports():
+    bridge, _ = read_bridge(dict(ARDUCOPTER_READ, **dict(COPTER_PARM, **FIXES)))
+    ok, why = bridge.request_enable(True, 0.5)
+    assert ok, why
+    assert bridge.status(0.5)['preflight'] == 'ok: 0 blocking, 0 warnings (enforce)'
+    bridge, _ = read_bridge(dict(ARDUCOPTER_READ, **COPTER_PARM), preflight='warn')
+    ok, why = bridge.request_enable(True, 0.5)
+    assert ok, why
+    assert bridge.status(0.5)['preflight'].startswith('would block: 3 blocking')
+
+
+def test_the_gcs_system_id_not_the_bridges_refuses_enable():
+    answers = dict(ARDUCOPTER_READ, **dict(COPTER_PARM, **FIXES))
+    answers['MAV_GCS_SYSID'] = 1
+    bridge, _ = read_bridge(answers)
+    ok, why = bridge.request_enable(True, 0.5)
+    assert not ok and 'preflight: MAV_GCS_SYSID 1 (wanted 255)' in why
+
+
+def test_enable_waits_for_the_preflight_parameters_then_judges_what_never_came():
+    bridge, link = read_bridge(dict(ARDUCOPTER_READ))      # only the bridge's own
+    assert bridge.params_ready and bridge.preflight is None
+    ok, why = bridge.request_enable(True, 0.5)
+    assert not ok and 'preflight check has not run yet' in why
+    # the check asks for its own parameters beside the bridge's
+    asked = {m.param_id for m in link.of('PARAM_REQUEST_READ')}
+    assert {'RC_OVERRIDE_TIME', 'FS_GCS_ENABLE', 'FLTMODE_CH', 'MAV_GCS_SYSID'} <= asked
+    for i in range(11, 60):                                 # param_timeout 2 s
+        t = 0.05 * i
+        link.inbox = telemetry(t, armed=True)
+        bridge.poll(t)
+        bridge.set_command(t, G, 0.0)
+        bridge.tick(t)
+    assert bridge.preflight is not None and not bridge.param_error
+    ok, why = bridge.request_enable(True, 3.0)
+    assert not ok and 'RC_OVERRIDE_TIME' in why and 'not read' in why

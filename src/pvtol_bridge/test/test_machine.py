@@ -33,7 +33,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bridge_fakes import G, heartbeat, make, mavlink, param_value, telemetry  # noqa: E402, I100
+from bridge_fakes import (  # noqa: E402, I100
+    ARDUCOPTER_READ, G, heartbeat, make, mavlink, param_value, telemetry)
 
 DT = 0.05                   #: the bridge's tick (20 Hz)
 LAND = 9                    #: ArduCopter's LAND custom mode
@@ -311,22 +312,11 @@ def raise_event(rig, event):
     return t0, mark
 
 
-ATTITUDE_TARGET = {'MOT_THST_HOVER': 0.35, 'ANGLE_MAX': 3000.0, 'ATC_ANGLE_BOOST': 1.0,
-                   'ACRO_RP_RATE': 360.0, 'ACRO_RP_EXPO': 0.3, 'ACRO_BAL_PITCH': 1.0,
-                   'ACRO_TRAINER': 2.0, 'ACRO_THR_MID': 0.0, 'RC3_MIN': 1100.0,
-                   'RC3_MAX': 1900.0, 'RC3_DZ': 30.0, 'RC3_REVERSED': 0.0,
-                   'GUID_OPTIONS': 8.0, 'GUID_TIMEOUT': 3.0}
-for _n in (1, 2):
-    ATTITUDE_TARGET.update({f'RC{_n}_MIN': 1100.0, f'RC{_n}_TRIM': 1500.0,
-                            f'RC{_n}_MAX': 1900.0, f'RC{_n}_DZ': 20.0,
-                            f'RC{_n}_REVERSED': 0.0})
-
-
 def driving_targets(**kw):
     """Driving SET_ATTITUDE_TARGET, the vehicle never entering GUIDED_NOGPS."""
     rig = Rig(command_interface='attitude_target', autopilot_params='read', **kw)
     rig.armed = True
-    rig.link.inbox = [(param_value(n, v), None) for n, v in ATTITUDE_TARGET.items()]
+    rig.link.inbox = [(param_value(n, v), None) for n, v in ARDUCOPTER_READ.items()]
     rig.bridge.poll(rig.t)
     rig.step(20)
     assert rig.bridge.params_ready
@@ -657,3 +647,16 @@ def test_the_pilots_mode():
     assert machine.pilot_took_over(0, 4, 0, True)
     assert machine.pilot_took_over(2, 4, 0, False)
     assert machine.pilot_took_over(2, 0, 0, False)
+
+
+def test_the_diagram_has_a_line_per_row_in_the_tables_order():
+    lines = machine.diagram().split('\n')
+    assert lines[:2] == ['| state | event | next | action | rule |', '|---|---|---|---|---|']
+    assert len(lines) == len(machine.ROWS) + 2
+    assert lines[2] == ('| idle | arm_requested | arming | arm | '
+                        'arm with the throttle held at minimum |')
+    for line, r in zip(lines[2:], machine.ROWS):
+        cells = [c.strip() for c in line.strip('|').split('|')]
+        assert cells == [r.state.value, r.event.value, ' or '.join(s.value for s in r.after),
+                         r.action.value, r.why]
+    assert '| driving | command_stale | landing or releasing | stop |' in machine.diagram()

@@ -67,6 +67,7 @@ def param(name, overrides=None):
 def px4_bridge(mode=STABILIZED, overrides=None, **kw):
     """Return a PX4 bridge that read PX4 SITL's parameters, armed and enabled at t = 1."""
     kw.update(profile='px4', autopilot_params='read', hover_throttle=0.5)
+    kw.setdefault('preflight', 'warn')     # PX4_SITL holds the bridge's own parameters only
     config, adapter, values = configs_from_params(kw)
     link = FakeLink()
     bridge = Bridge(config, adapter, link, values)

@@ -77,13 +77,30 @@ Around it, the firmware's rules as the vehicle meets them over MAVLink
   arm; GCS arming in the guided modes skips the stick checks; otherwise arming is
   refused without RC input or with the throttle above zero;
 - radio failsafe (``Copter::read_radio``, radio.cpp; ``Copter::failsafe_radio_on_event``,
-  events.cpp): RC_FS_TIMEOUT after the RC input is gone, LAND, unless a guided mode
-  continues with FS_OPTIONS bit 2;
+  events.cpp): with FS_THR_ENABLE not 0, RC_FS_TIMEOUT after the RC input is gone, LAND
+  (every action: RTL is not modelled), unless a guided mode continues with FS_OPTIONS
+  bit 2;
+- GCS failsafe (``Copter::failsafe_gcs_check``, ``failsafe_gcs_on_event``, events.cpp;
+  GCS_MAVLINK ``sysid_mygcs_seen``): only once the GCS (MAV_GCS_SYSID) has been heard,
+  its HEARTBEAT or an RC_CHANNELS_OVERRIDE taken restarting the clock; checked at 3 Hz
+  (``three_hz_loop``); FS_GCS_TIMEOUT after the last, with FS_GCS_ENABLE not 0: the
+  overrides are cleared (``RC_Channels::clear_overrides``), then disarmed: only
+  announced; on the ground: disarm; in LAND: it goes on landing; with FS_OPTIONS bit 4
+  (16, the firmware's default) in a mode a pilot flies (STABILIZE, ACRO, ALT_HOLD,
+  LOITER: ``!is_autopilot()``): "Continuing Pilot Control", nothing else; otherwise
+  LAND (every action: RTL, SmartRTL and Brake need a position the simulator does not
+  model as ArduCopter's, so they land as ArduCopter does without one).  Heard again:
+  "GCS Failsafe Cleared";
 - land detector (``Copter::update_land_detector``, land_detector.cpp:
   LAND_DETECTOR_TRIGGER_SEC; ``ModeLand::run`` disarms on land_complete): in LAND, a
   second on the ground disarms;
 - PARAM_VALUE (``GCS_MAVLINK::handle_param_request_read``): ``CopterParams``, the RC
-  calibration, MAV_GCS_SYSID and RC_OVERRIDE_TIME;
+  calibration, MAV_GCS_SYSID, RC_OVERRIDE_TIME and ``SITL_PARAMS`` (the failsafes, the
+  mode switch, RCMAP, external navigation: what ``pvtol_bridge.preflight`` reads);
+  PARAM_SET (``handle_param_set``) of any of them changes it and answers PARAM_VALUE
+  (an unknown name or a non-finite value: no answer, as ArduPilot); RCMAP and the
+  external-navigation sources change only what is answered (ArduPilot needs a reboot
+  for them);
 - the pilot (SITL's radio on UDP 5501: ``RcInput.pilot``): the receiver's sticks and
   the mode switch on channel 5 (``RC_Channel::read_mode_switch``: six positions,
   FLTMODE1..6 of copter.parm, a mode changes only when the position does);
@@ -98,7 +115,7 @@ The flight controller is pure: the caller steps it with ``dt`` and the airframe 
 """
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 import math
 
 from pvtol_control.nodes.paramspec import ParamError
@@ -111,6 +128,33 @@ PILOT_CLIMB_MODES = (ALT_HOLD, LOITER)
 #: copter.parm's FLTMODE1..6 (CIRCLE, LAND, RTL, AUTO, LOITER, STABILIZE), channel 5
 FLTMODES = (7, 9, 6, 3, 5, 0)
 FLTMODE_CHANNEL = 5
+PILOT_MODES = (STABILIZE, ACRO, ALT_HOLD, LOITER)   #: not ``is_autopilot()`` (mode.h)
+#: The parameters the vehicle answers and takes beyond the flight controller's: copter.parm's
+#: values (Tools/autotest/default_params/copter.parm), else the firmware's defaults
+#: (ArduCopter/Parameters.cpp, config.h; AP_RCMapper, RC_Channels_VarInfo.h, AP_VisualOdom,
+#: AP_NavEKF_Source, AP_GPS).  FS_GCS_ENABLE, FS_GCS_TIMEOUT and FS_THR_ENABLE come from the
+#: vehicle parameters (fs_gcs_enable, ...); FLTMODE_CH and FLTMODE1..6 are the mode switch.
+SITL_PARAMS = {'FS_THR_ENABLE': 1, 'FS_GCS_ENABLE': 0, 'FS_GCS_TIMEOUT': 5.0,
+               'FLTMODE_CH': FLTMODE_CHANNEL,
+               **{f'FLTMODE{i}': mode for i, mode in enumerate(FLTMODES, start=1)},
+               'RCMAP_ROLL': 1, 'RCMAP_PITCH': 2, 'RCMAP_THROTTLE': 3, 'RCMAP_YAW': 4,
+               'RC_OPTIONS': 32, 'VISO_TYPE': 0, 'EK3_SRC1_POSXY': 3, 'EK3_SRC1_VELXY': 3,
+               'EK3_SRC1_POSZ': 1, 'EK3_SRC1_YAW': 1, 'GPS1_TYPE': 1}
+#: CopterParams field of each parameter PARAM_SET may change, with the field's unit
+COPTER_FIELDS = {'MOT_THST_HOVER': ('mot_thst_hover', 1.0), 'ANGLE_MAX': ('angle_max_cd', 1.0),
+                 'ATC_INPUT_TC': ('atc_input_tc', 1.0),
+                 'ATC_ACCEL_P_MAX': ('atc_accel_max_cdss', 1.0),
+                 'ATC_ANG_PIT_P': ('atc_ang_p', 1.0), 'ATC_ANGLE_BOOST': ('atc_angle_boost', 1.0),
+                 'ACRO_RP_RATE': ('acro_rp_rate', 1.0), 'ACRO_RP_EXPO': ('acro_rp_expo', 1.0),
+                 'ACRO_TRAINER': ('acro_trainer', 1.0), 'ACRO_BAL_PITCH': ('acro_bal', 1.0),
+                 'ACRO_THR_MID': ('acro_thr_mid', 1.0), 'MOT_SPOOL_TIME': ('mot_spool_time', 1.0),
+                 'GUID_OPTIONS': ('guid_options', 1.0), 'GUID_TIMEOUT': ('guid_timeout', 1.0),
+                 'FS_OPTIONS': ('fs_options', 1.0), 'WPNAV_SPEED_UP': ('wpnav_speed_up', 0.01),
+                 'WPNAV_SPEED_DN': ('wpnav_speed_dn', 0.01)}
+RC_FIELDS = {'MIN': 'low', 'TRIM': 'trim', 'MAX': 'high', 'DZ': 'dead_zone', 'REVERSED': 'reverse'}
+GCS_CHECK_PERIOD = 1.0 / 3.0  #: the GCS failsafe's check (three_hz_loop) [s]
+FS_GCS_CONTINUE_PILOT = 16    #: FS_OPTIONS bit 4: continue in pilot-controlled modes on GCS
+FS_CONTINUE_LANDING = 8       #: FS_OPTIONS bit 3
 LOITER_KP, LOITER_KD = 1.0, 2.0     #: [1/s^2], [1/s] the position hold's PD
 GUIDED_MODES = (GUIDED, GUIDED_NOGPS)
 THRUST_AS_THRUST = 8          #: GUID_OPTIONS bit 3
@@ -151,7 +195,7 @@ class CopterParams:
     guid_timeout: float = 3.0            #: GUID_TIMEOUT [s]
     wpnav_speed_up: float = 2.5          #: WPNAV_SPEED_UP [m/s]
     wpnav_speed_dn: float = 1.5          #: WPNAV_SPEED_DN [m/s]
-    fs_options: int = 0                  #: FS_OPTIONS (bit 2, 4: continue in guided)
+    fs_options: int = 16                 #: FS_OPTIONS (default 16, bit 4; bit 2, 4: guided)
     thr_dz: int = 100                    #: THR_DZ: the climb-rate dead band around mid stick
     pilot_speed_up: float = 2.5          #: PILOT_SPEED_UP [m/s] (PILOT_SPEED_DN 0: the same)
 
@@ -377,6 +421,10 @@ class ArduCopter:
         self.attitude_targets = 0      #: SET_ATTITUDE_TARGET taken
         self.refused_targets = 0       #: refused (mode, bits, quaternion)
 
+    def set_params(self, params):
+        """Fly with ``params`` from now on (a PARAM_SET): the axes read them too."""
+        self.params = self.pitch.params = self.roll.params = params
+
     def set_mode(self, mode, attitude=(0.0, 0.0)):
         """Enter ``mode``; the targets start at the attitude (guided: level, climb 0)."""
         if mode != self.mode:
@@ -592,7 +640,9 @@ class RcInput:
     ``config``: gcs_system_id, system_id, rc_override_time, rc_latency and rc_receiver;
     ``params``: the channels' calibration (the receiver's sticks at rest).  It counts
     and logs the overrides it takes (``accepted``, ``rejected``, ``log``) and reports
-    each throttle override or release to ``log_event(now, kind, detail)``.
+    each throttle override or release to ``log_event(now, kind, detail)``.  The GCS's
+    system id and RC_OVERRIDE_TIME start at the config's and follow PARAM_SET
+    (``gcs_system_id``, ``override_time``).
     """
 
     ROLL, PITCH, THROTTLE = 1, 2, 3   #: RCMAP defaults
@@ -609,14 +659,16 @@ class RcInput:
         self._pending = deque()      #: (apply time, channel, pwm or 0)
         self._overrides = {}         #: channel -> (pwm, time set)
         self._live = False           #: whether the throttle override was in force
+        self.gcs_system_id = config.gcs_system_id   #: MAV_GCS_SYSID
+        self.override_time = config.rc_override_time   #: RC_OVERRIDE_TIME [s]
 
     def handle(self, msg, now):
-        """Take an RC_CHANNELS_OVERRIDE (``handle_rc_channels_override``)."""
+        """Take an RC_CHANNELS_OVERRIDE (``handle_rc_channels_override``); True if taken."""
         cfg = self.config
-        if msg.get_srcSystem() != cfg.gcs_system_id \
+        if msg.get_srcSystem() != self.gcs_system_id \
                 or msg.target_system not in (0, cfg.system_id):
             self.rejected += 1
-            return
+            return False
         self.accepted += 1
         values = tuple(getattr(msg, f'chan{i}_raw') for i in range(1, 19))
         throttle = values[self.THROTTLE - 1]
@@ -633,6 +685,12 @@ class RcInput:
                     continue
                 pwm = 0 if value == 65534 else value
             self._pending.append((now + cfg.rc_latency, i, pwm))
+        return True
+
+    def clear_overrides(self):
+        """Drop every override, pending ones too (``RC_Channels::clear_overrides``)."""
+        self._pending.clear()
+        self._overrides.clear()
 
     def pwm(self, channel, now):
         """Return the PWM of ``channel`` in force at ``now``: override, receiver, or None."""
@@ -643,7 +701,7 @@ class RcInput:
         """Return the override PWM of ``channel`` not yet expired (RC_OVERRIDE_TIME), or None."""
         self._apply_pending(now)
         entry = self._overrides.get(channel)
-        timeout = self.config.rc_override_time
+        timeout = self.override_time
         if entry is None or timeout == 0.0:
             return None
         pwm, t = entry
@@ -656,7 +714,7 @@ class RcInput:
         live = self.override(self.THROTTLE, now) is not None
         if self._live and not live and self.THROTTLE in self._overrides:
             self.log_event(now, 'override_expired',
-                           f'RC_OVERRIDE_TIME {self.config.rc_override_time:g} s')
+                           f'RC_OVERRIDE_TIME {self.override_time:g} s')
         self._live = live
 
     def _receiver(self, channel):
@@ -712,6 +770,13 @@ class ArduPilotFirmware(Firmware):
         self._rc_lost_since = None
         self._switch = None          #: the mode switch's last position
         self._loiter_at = None       #: LOITER's position: (x, y) [m]
+        #: the parameters answered beyond the flight controller's (``SITL_PARAMS``)
+        self.store = dict(SITL_PARAMS, FS_GCS_ENABLE=config.fs_gcs_enable,
+                          FS_GCS_TIMEOUT=config.fs_gcs_timeout,
+                          FS_THR_ENABLE=config.fs_thr_enable)
+        self.gcs_seen = None         #: when the GCS was last heard (sysid_mygcs_seen)
+        self.gcs_failsafe = False    #: the GCS failsafe in force
+        self._gcs_check_at = None    #: the GCS failsafe's next check (3 Hz)
 
     def heartbeat(self):
         """Return (MAV_AUTOPILOT_ARDUPILOTMEGA, the mode number)."""
@@ -727,8 +792,14 @@ class ArduPilotFirmware(Firmware):
         return ACCEPTED if self.set_mode(LAND, 'GCS') else DENIED
 
     def rc_override(self, msg, now):
-        """RC_CHANNELS_OVERRIDE: the RC input takes it (``RcInput.handle``)."""
-        self.rc.handle(msg, now)
+        """RC_CHANNELS_OVERRIDE: the RC input takes it (``RcInput.handle``); the GCS is heard."""
+        if self.rc.handle(msg, now):
+            self.gcs_seen = now
+
+    def gcs_heartbeat(self, system, now):
+        """Hear the GCS in a HEARTBEAT from ``system`` if that is MAV_GCS_SYSID."""
+        if system == self.rc.gcs_system_id:
+            self.gcs_seen = now
 
     def manual_control(self, msg, now):
         """MANUAL_CONTROL: not modelled, ignored (ArduPilot turns it into overrides)."""
@@ -753,13 +824,14 @@ class ArduPilotFirmware(Firmware):
         self._rc_lost_since = None
 
     def _mode_switch(self, now):
-        """Follow the pilot's mode switch: a new position selects its FLTMODE."""
-        pwm = self.rc.pwm(FLTMODE_CHANNEL, now)
+        """Follow the pilot's mode switch (FLTMODE_CH): a new position selects its FLTMODE."""
+        channel = int(self.store['FLTMODE_CH'])
+        pwm = self.rc.pwm(channel, now) if channel > 0 else None
         if pwm is None:
             return
         position = mode_switch_position(pwm)
         if self._switch is not None and position != self._switch:
-            self.set_mode(FLTMODES[position], 'RC')
+            self.set_mode(int(self.store[f'FLTMODE{position + 1}']), 'RC')
         self._switch = position
 
     def position_hold(self):
@@ -777,12 +849,14 @@ class ArduPilotFirmware(Firmware):
         return math.atan(ay / g), -math.atan(ax / g)    # FRD: nose down accelerates +x
 
     def inputs(self, now):
-        """Return the sticks in force; RC_FS_TIMEOUT after they are gone, the radio failsafe."""
+        """Return the sticks in force; the GCS failsafe; the radio failsafe (RC_FS_TIMEOUT)."""
         self._mode_switch(now)
+        self._gcs_check(now)
         rc, copter = self.rc, self.copter
         throttle = rc.pwm(rc.THROTTLE, now)
         rc.note_expiry(now)
-        if throttle is None and copter.armed and copter.mode != LAND:
+        if throttle is None and copter.armed and copter.mode != LAND \
+                and self.store['FS_THR_ENABLE'] != 0:
             if self._rc_lost_since is None:
                 self._rc_lost_since = now
                 self.host.log_event(now, 'rc_lost', 'no RC input (overrides gone, no receiver)')
@@ -805,10 +879,88 @@ class ArduPilotFirmware(Firmware):
         if self.lander.update(now, self.copter, self.body):
             self.host.statustext('Land complete: disarmed')
 
+    def _gcs_check(self, now):
+        """``failsafe_gcs_check`` at 3 Hz: FS_GCS_TIMEOUT after the GCS was last heard."""
+        if self._gcs_check_at is not None and now < self._gcs_check_at:
+            return
+        self._gcs_check_at = now + GCS_CHECK_PERIOD
+        if self.store['FS_GCS_ENABLE'] == 0 or self.gcs_seen is None:
+            return
+        late = now - self.gcs_seen > self.store['FS_GCS_TIMEOUT']
+        if not late and self.gcs_failsafe:
+            self.gcs_failsafe = False
+            if self.failsafe == 'gcs':
+                self.failsafe = ''
+            self.host.statustext('GCS Failsafe Cleared', WARNING)
+        elif late and not self.gcs_failsafe:
+            self.gcs_failsafe = True
+            self._gcs_failsafe_on(now)
+
+    def _gcs_failsafe_on(self, now):
+        """``failsafe_gcs_on_event``: clear the overrides, then what the mode allows."""
+        copter, options = self.copter, self.copter.params.fs_options
+        self.rc.clear_overrides()
+        self.host.log_event(now, 'gcs_failsafe', f'FS_GCS_ENABLE {self.store["FS_GCS_ENABLE"]:g}')
+        if not copter.armed:
+            self.host.statustext('GCS Failsafe', WARNING)
+            return
+        self.failsafe = self.failsafe or 'gcs'
+        if self.body.on_ground() and copter.mode != LAND:      # should_disarm_on_failsafe
+            copter.armed = False
+            self.host.statustext('GCS Failsafe - Disarming', WARNING)
+        elif copter.mode == LAND:
+            self.host.statustext('GCS Failsafe - Continuing Landing' if options &
+                                 FS_CONTINUE_LANDING else 'GCS Failsafe', WARNING)
+        elif options & FS_GCS_CONTINUE_PILOT and copter.mode in PILOT_MODES:
+            self.host.statustext('GCS Failsafe - Continuing Pilot Control', WARNING)
+        else:
+            self.host.statustext('GCS Failsafe', WARNING)
+            self.set_mode(LAND, 'GCS Failsafe')
+
     def param_values(self):
-        """``CopterParams.param_values`` with RC1-3, MAV_GCS_SYSID and RC_OVERRIDE_TIME."""
+        """``CopterParams.param_values`` with RC1-3, MAV_GCS_SYSID, RC_OVERRIDE_TIME, the store."""
         rc = self.rc
         values = self.copter.params.param_values((rc.ROLL, rc.PITCH, rc.THROTTLE))
-        values['MAV_GCS_SYSID'] = float(self.config.gcs_system_id)
-        values['RC_OVERRIDE_TIME'] = self.config.rc_override_time
+        values['MAV_GCS_SYSID'] = float(rc.gcs_system_id)
+        values['RC_OVERRIDE_TIME'] = rc.override_time
+        values.update({name: float(value) for name, value in self.store.items()})
         return values
+
+    def set_param(self, name, msg):
+        """
+        PARAM_SET (``handle_param_set``): set ``name`` to ``msg.param_value``; its new value.
+
+        None (no answer) for a name it does not have or a value that is not finite.
+        Integer parameters are rounded (``AP_Param::set_float``).
+        """
+        value = msg.param_value
+        if not math.isfinite(value):
+            return None
+        rc, copter = self.rc, self.copter
+        if name == 'MAV_GCS_SYSID':
+            rc.gcs_system_id = int(round(value))
+        elif name == 'RC_OVERRIDE_TIME':
+            rc.override_time = float(value)
+        elif name in COPTER_FIELDS:
+            field, unit = COPTER_FIELDS[name]
+            kind = {f.name: f.type for f in fields(CopterParams)}[field]
+            new = value * unit
+            new = bool(new) if kind is bool else int(round(new)) if kind is int else float(new)
+            copter.set_params(replace(copter.params, **{field: new}))
+        elif name[:2] == 'RC' and '_' in name and name[2:name.index('_')].isdigit() \
+                and name.split('_', 1)[1] in RC_FIELDS:
+            number, kind = int(name[2:name.index('_')]), name.split('_', 1)[1]
+            axes = {rc.ROLL: 'roll', rc.PITCH: 'pitch', rc.THROTTLE: 'throttle'}
+            if number not in axes:
+                return None
+            channel = getattr(copter.params, axes[number])
+            new = bool(value) if kind == 'REVERSED' else int(round(value))
+            params = replace(copter.params, **{axes[number]: replace(
+                channel, **{RC_FIELDS[kind]: new})})
+            copter.set_params(params)
+            rc.params = params
+        elif name in self.store:
+            self.store[name] = float(value) if name == 'FS_GCS_TIMEOUT' else int(round(value))
+        else:
+            return None
+        return self.param_values()[name]

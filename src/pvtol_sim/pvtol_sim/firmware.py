@@ -31,7 +31,9 @@ firmware's source without touching the other:
 - arming: ``arm_command`` (MAV_CMD_COMPONENT_ARM_DISARM), the firmware's checks in
   ``prearm_refusal``;
 - failsafes, and what the throttle and attitude inputs become: ``inputs``, each loop;
-- parameters: ``param_values``, by the firmware's names (PARAM_VALUE);
+- parameters: ``param_values``, by the firmware's names (PARAM_VALUE), and ``set_param``
+  (PARAM_SET: the new value, or None for no answer);
+- the GCS: ``gcs_heartbeat`` (a HEARTBEAT from a system; ArduPilot's GCS failsafe);
 - the loop: ``step`` (the land detector, ``inputs``, the flight controller);
 - its RC input ``rc``: ``pwm(channel, now)``, and the overrides it took, counted and
   logged (``accepted``, ``rejected``, ``log``); ``ardupilot.RcInput`` for both today.
@@ -165,6 +167,13 @@ class Firmware:
     def param_values(self):
         """Return the parameters it answers PARAM_REQUEST_READ for, by firmware name."""
         raise NotImplementedError
+
+    def set_param(self, name, msg):
+        """Handle PARAM_SET of ``name``; return the value now in force, or None (no answer)."""
+        return None
+
+    def gcs_heartbeat(self, system, now):
+        """Take note of a HEARTBEAT from a ground station of ``system`` (nothing by default)."""
 
     def position_hold(self):
         """Return the (roll, pitch) [rad] a position-holding mode asks now, or None."""

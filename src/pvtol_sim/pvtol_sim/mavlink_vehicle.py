@@ -43,9 +43,11 @@ The wiring, as facts.md and the firmware's source give it:
   firmware checks sender and target; one from ``gcs_system_id`` pins a listening link
   to its sender), the others only when addressed to our system id or to 0:
   SET_ATTITUDE_TARGET, MANUAL_CONTROL, COMMAND_LONG (arm/disarm, 400: 21196 in param2
-  forces a disarm; DO_SET_MODE, 176; NAV_LAND, 21; each acknowledged) and
+  forces a disarm; DO_SET_MODE, 176; NAV_LAND, 21; each acknowledged),
   PARAM_REQUEST_READ (answered with PARAM_VALUE for the parameters the firmware
-  models);
+  models) and PARAM_SET (SITL's SIM_WIND_*, else the firmware's ``set_param``: the
+  new value echoed in PARAM_VALUE; each PARAM_SET is kept in ``param_sets``); every
+  HEARTBEAT goes to the firmware (ArduPilot's GCS failsafe hears its GCS by them);
 - ATTITUDE, LOCAL_POSITION_NED and EXTENDED_SYS_STATE (landed or in the air) only at
   the intervals SET_MESSAGE_INTERVAL (511) asks (none by default, like SRn_ rates of
   0), and ATTITUDE_TARGET where the firmware has an attitude setpoint (PX4), in
@@ -54,7 +56,8 @@ The wiring, as facts.md and the firmware's source give it:
   cos(tilt)) where the firmware has a range sensor (``RANGE_SENSOR``: PX4's SIH);
 - optional MAVLink 2 signing: with a key, unsigned frames are dropped by the parser;
 - the event log (``events``, ``--event-log``): each override, release and attitude
-  target that reaches the firmware, each mode change and RC loss.
+  target that reaches the firmware, each mode change and RC loss, each override
+  expiring, the GCS failsafe and each parameter a PARAM_SET changed.
 
 The link is the bridge's transport (``pvtol_bridge.link``: a pymavlink connection,
 signing, defensive parsing); nothing else of the bridge is used, and the firmware and
@@ -234,7 +237,17 @@ VEHICLE_PARAMS = (
     ParamSpec('guid_timeout', 3.0, 'GUID_TIMEOUT: without an attitude target for this long '
               'GUIDED_NOGPS levels and holds the climb rate at 0 [s]', 0.1, 5.0),
     ParamSpec('fs_options', 0, 'FS_OPTIONS: bit 2 (4) lets GUIDED(_NOGPS) continue on the '
-              'radio failsafe', 0, 65535),
+              'radio failsafe, bit 4 (16) the pilot-controlled modes on the GCS failsafe '
+              '(default: as the preflight check sets it; copter.parm and the firmware: 16)',
+              0, 65535),
+    ParamSpec('fs_gcs_enable', 5, 'FS_GCS_ENABLE: the GCS failsafe (0 off, as copter.parm '
+              'has it; 5 Land, as the preflight check sets it; every other action lands here '
+              'too)', 0, 7),
+    ParamSpec('fs_gcs_timeout', 2.0, 'FS_GCS_TIMEOUT: the GCS failsafe this long after the '
+              'last HEARTBEAT or override from gcs_system_id (the preflight check sets 2; '
+              'copter.parm 5) [s]', 0.5, 120.0),
+    ParamSpec('fs_thr_enable', 3, 'FS_THR_ENABLE: the radio failsafe (0 off; copter.parm 1; '
+              'the preflight check 3; every action lands here)', 0, 7),
     ParamSpec('land_speed', 0.5, 'LAND descent rate (LAND_SPEED) [m/s]', 0.05, 5.0),
     ParamSpec('heartbeat_rate_hz', 1.0, 'heartbeat rate [Hz]', 0.1, 50.0),
     ParamSpec('seed', 1, 'seed of the noise and disturbance', 0, 2**31 - 1),
@@ -259,6 +272,9 @@ class VehicleConfig:
     autopilot: str = _DEFAULT['autopilot']
     com_of_loss_t: float = _DEFAULT['com_of_loss_t']
     rc_override_time: float = _DEFAULT['rc_override_time']
+    fs_gcs_enable: int = _DEFAULT['fs_gcs_enable']
+    fs_gcs_timeout: float = _DEFAULT['fs_gcs_timeout']
+    fs_thr_enable: int = _DEFAULT['fs_thr_enable']
     rc_receiver: bool = _DEFAULT['rc_receiver']
     rc_in_port: int = _DEFAULT['rc_in_port']
     rc_fs_timeout: float = _DEFAULT['rc_fs_timeout']
@@ -315,6 +331,7 @@ class Vehicle:
         self.statustexts = []
         self.commands = []           #: (time, command id, result) of each COMMAND_LONG
         self.param_requests = 0
+        self.param_sets = []         #: (time, name, value) of every PARAM_SET for us
         self._velocity_noise_at = None
         self._vnoise = [0.0, 0.0, 0.0]
         self._position_error_at = None
@@ -377,14 +394,16 @@ class Vehicle:
             kind = msg.get_type()
             if kind == 'RC_CHANNELS_OVERRIDE':
                 firmware.rc_override(msg, now)
-                if msg.get_srcSystem() == self.config.gcs_system_id:
+                if msg.get_srcSystem() == firmware.rc.gcs_system_id:
                     self.link.pin(address)
+            elif kind == 'HEARTBEAT':
+                firmware.gcs_heartbeat(msg.get_srcSystem(), now)
             elif kind == 'COMMAND_LONG':
                 self._command(msg, now)
             elif kind == 'PARAM_REQUEST_READ':
                 self._param(msg)
             elif kind == 'PARAM_SET':
-                self._param_set(msg)
+                self._param_set(msg, now)
             elif kind == 'SET_ATTITUDE_TARGET':
                 if self._for_us(msg):
                     self.log_event(now, 'target')
@@ -434,12 +453,23 @@ class Vehicle:
         self.commands.append((now, c, result))
         self.link.send(mavlink.MAVLink_command_ack_message(c, result))
 
-    def _param_set(self, msg):
-        """PARAM_SET of SITL's SIM_WIND_*: the wind changes in flight (as SITL's does)."""
+    def _param_set(self, msg, now):
+        """
+        Handle PARAM_SET: SITL's SIM_WIND_* change the wind in flight, the rest the firmware.
+
+        SIM_WIND_* as SITL's do; the others go to the firmware (``set_param``), whose
+        new value is echoed in PARAM_VALUE.
+        """
         name = _param_name(msg.param_id)
-        if self._for_us(msg) and self.set_sim_param(name, msg.param_value):
+        if not self._for_us(msg):
+            return
+        self.param_sets.append((now, name, msg.param_value))
+        if self.set_sim_param(name, msg.param_value):
             self.link.send(mavlink.MAVLink_param_value_message(
                 name.encode(), float(msg.param_value), mavlink.MAV_PARAM_TYPE_REAL32, 0, 0))
+        elif self.firmware.set_param(name, msg) is not None:
+            self.log_event(now, 'param_set', name)
+            self._send_param(name)
 
     def set_sim_param(self, name, value):
         """Set one of SITL's SIM_WIND_* parameters now; False if it is not one (or bad)."""
@@ -453,12 +483,14 @@ class Vehicle:
 
     def _param(self, msg):
         name = _param_name(msg.param_id)
-        if not self._for_us(msg):
-            return
-        values = self.firmware.param_values()
-        if name not in values:
+        if not self._for_us(msg) or name not in self.firmware.param_values():
             return
         self.param_requests += 1
+        self._send_param(name)
+
+    def _send_param(self, name):
+        """Send the PARAM_VALUE of ``name`` (PX4: integers bytewise)."""
+        values = self.firmware.param_values()
         names = sorted(values)
         value, kind = values[name], mavlink.MAV_PARAM_TYPE_REAL32
         if getattr(self.firmware, 'BYTEWISE', False) and isinstance(value, int):
@@ -613,6 +645,13 @@ def _quaternion(roll, pitch, yaw):
 
 
 # ----------------------------------------------------------------- building
+
+
+#: The failsafe settings of ArduCopter SITL's copter.parm as shipped, by this simulator's
+#: names: its defaults are those the preflight check sets (``pvtol_bridge.preflight``),
+#: so a rehearsal flies a vehicle set up as docs/hardware.md says; these undo that.
+COPTER_PARM_FAILSAFES = {'fs_gcs_enable': 0, 'fs_gcs_timeout': 5.0, 'fs_options': 16,
+                         'fs_thr_enable': 1}
 
 
 def vehicle_params(paths=(), overrides=None):

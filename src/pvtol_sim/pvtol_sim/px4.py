@@ -75,20 +75,26 @@ Around it, PX4's rules as the vehicle meets them over MAVLink (``Px4Firmware``):
   while armed and then lost for COM_RC_LOSS_T, in any mode (COM_RCL_EXCEPT 0) but
   AUTO.LAND (which only warns): NAV_RCL_ACT 2 (Return) after COM_FAIL_ACT_T (5 s) of
   Hold ("Failsafe activated: entering Hold for 5 seconds"); the offboard stream lost
-  for COM_OF_LOSS_T in OFFBOARD: COM_OBL_RC_ACT 0 (POSCTL) with the sticks, else the
-  RC-loss action; sticks that move faster than COM_RC_STICK_OV (30 %/s, 0.1 s
+  for COM_OF_LOSS_T in OFFBOARD: COM_OBL_RC_ACT 0, 1, 2 (POSCTL, ALTCTL, STABILIZED)
+  with the sticks, else the RC-loss action (``Failsafe::checkModeFallback``); 3 RTL, 4
+  AUTO.LAND, 5 Hold; Return and Land also when the RC-loss Hold began in OFFBOARD (they
+  take precedence over Hold, ``framework.h``; 6 and 7, Terminate and Disarm, are not
+  modelled: the RC-loss action); sticks that move faster than COM_RC_STICK_OV (30 %/s, 0.1 s
   filtered, ``MovingDiff.hpp``) in an AUTO mode: POSCTL ("Pilot took over using
   sticks", COM_RC_OVERRIDE bit 0);
 - streams: EXTENDED_SYS_STATE's landed state, ATTITUDE_TARGET (the attitude setpoint
   and its thrust, ``streams/ATTITUDE_TARGET.hpp``);
 - PARAM_VALUE: PX4's names, integers sent bytewise (``mavlink_parameters.cpp``);
+  PARAM_SET only addressed to our own system id, its type that of the parameter
+  (INT32 bytewise, REAL32), else no answer (PX4's PARAM_ERROR is not modelled);
 - RC_CHANNELS_OVERRIDE: counted as ``ardupilot.RcInput`` takes it, never flown.
 
 Signs are the firmware's (FRD: pitch positive nose up, roll positive right wing down).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 import math
+import struct
 
 from pvtol_control.core import frames
 from pvtol_sim import ardupilot
@@ -170,6 +176,10 @@ class Px4Params:
     mav_fwdextsp: int = 1             #: MAV_FWDEXTSP
     rtl_return_alt: float = 30.0      #: RTL_RETURN_ALT [m] (rc.mc_defaults)
     man_deadzone: float = 0.1         #: MAN_DEADZONE
+    ekf2_ev_ctrl: int = 0             #: EKF2_EV_CTRL (external vision fusion bits)
+    ekf2_hgt_ref: int = 1             #: EKF2_HGT_REF (1: GPS)
+    ekf2_ev_delay: float = 0.0        #: EKF2_EV_DELAY [ms]
+    ekf2_gps_ctrl: int = 7            #: EKF2_GPS_CTRL
 
     def param_values(self):
         """Return them by PX4's names (ints stay int: PX4 sends those bytewise)."""
@@ -483,6 +493,7 @@ class Px4Firmware(Firmware):
         self._offboard_at = None       #: when the last offboard setpoint came
         self._sticks_while_armed = False   #: MANUAL_CONTROL seen since arming
         self._failsafe_since = None    #: when the RC-loss Hold began
+        self._failsafe_from = None     #: the mode the RC-loss Hold began in
         self._maybe_since = None
         self._landed_since = None
         self._taken_off = False
@@ -640,12 +651,25 @@ class Px4Firmware(Firmware):
             return
         mode = copter.mode
         sticks = self.sticks_valid(now)
+        act = p.com_obl_rc_act
         if mode == OFFBOARD and not self.offboard_valid(now):
-            if sticks and p.com_obl_rc_act == 0:
+            manual = {0: POSCTL, 1: ALTCTL, 2: STABILIZED}.get(act)
+            if sticks and manual is not None:
                 self.failsafe = 'offboard'
-                self.set_mode(POSCTL, 'Failsafe: offboard loss, Position mode')
+                self.set_mode(manual, f'Failsafe: offboard loss, {NAMES[manual]}')
+                return
+            if act in (3, 4, 5):
+                self.failsafe = 'offboard'
+                target = {3: RTL, 4: LAND, 5: LOITER}[act]
+                self.set_mode(target, f'Failsafe: offboard loss, {NAMES[target]}')
                 return
             self._rc_loss(now)
+            return
+        if self.failsafe == 'rc' and self._failsafe_from == OFFBOARD and act in (3, 4) \
+                and mode == LOITER and not self.offboard_valid(now):
+            self.failsafe = 'offboard'      # Return and Land take precedence over Hold
+            target = RTL if act == 3 else LAND
+            self.set_mode(target, f'Failsafe: offboard loss, {NAMES[target]}')
             return
         if not sticks and self._sticks_while_armed and not p.com_rcl_except:
             if mode == LAND:
@@ -668,6 +692,7 @@ class Px4Firmware(Firmware):
         if self.failsafe != 'rc':
             self.failsafe = 'rc'
             self._failsafe_since = now
+            self._failsafe_from = self.copter.mode
             self.host.statustext(f'Failsafe activated: entering Hold for '
                                  f'{int(p.com_fail_act_t)} seconds', WARNING)
             self.set_mode(LOITER, 'Failsafe: manual control lost')
@@ -728,6 +753,34 @@ class Px4Firmware(Firmware):
     def param_values(self):
         """PX4's parameters by name (``Px4Params.param_values``)."""
         return self.params.param_values()
+
+    def set_param(self, name, msg):
+        """
+        PARAM_SET (``mavlink_parameters.cpp``): our system id only, the parameter's type.
+
+        An integer comes bytewise in the float field (MAV_PARAM_TYPE_INT32); returns the
+        new value, or None (no answer) for another target, a type mismatch, a name it
+        does not have (the aliases MC_ROLL_P, ... included) or a value not finite.
+        """
+        if msg.target_system != self.config.system_id:
+            return None
+        kinds = {f.name.upper(): f for f in fields(Px4Params)}
+        spec = kinds.get(name)
+        if spec is None:
+            return None
+        if spec.type is int:
+            if msg.param_type != mavlink.MAV_PARAM_TYPE_INT32:
+                return None
+            value = struct.unpack('<i', struct.pack('<f', msg.param_value))[0]
+        else:
+            if msg.param_type != mavlink.MAV_PARAM_TYPE_REAL32 \
+                    or not math.isfinite(msg.param_value):
+                return None
+            value = float(msg.param_value)
+        params = replace(self.params, **{spec.name: value})
+        copter = self.copter
+        self.params = copter.params = copter.pitch.params = copter.roll.params = params
+        return value
 
     def attitude_target_report(self):
         """Return (roll, pitch, thrust) of the attitude setpoint (ATTITUDE_TARGET), or None."""

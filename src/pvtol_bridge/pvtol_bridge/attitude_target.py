@@ -184,7 +184,6 @@ class AttitudeTargetPath(CommandPath):
         self.offboard_lead = offboard_lead
         self._mode_asked = None        #: when the mode was last requested
         self._release_mode = None      #: the mode release asks for (the pilot's of before)
-        self._asking = False           #: ask_mode ran this tick: the mode is not shown yet
         self._keep_z = 0.0             #: PX4: the throttle of the kept-alive MANUAL_CONTROL
 
     def refusal(self, custom_mode, read):
@@ -209,7 +208,6 @@ class AttitudeTargetPath(CommandPath):
         self.drive_mode = target_mode(self.profile)
         self._mode_asked = None
         self._release_mode = None
-        self._asking = False
         # PX4: a manual-thrust mode's mid stick would fly; ALTCTL/POSCTL's holds height
         manual = modes.px4_main(custom_mode or 0) in (1, 5, 7)
         self._keep_z = 0.0 if manual else 500.0
@@ -225,7 +223,6 @@ class AttitudeTargetPath(CommandPath):
 
     def ask_mode(self, now, waited, statustext):
         """Ask for the mode every 0.5 s (PX4: once the stream has run ``offboard_lead``)."""
-        self._asking = True
         if waited > self.mode_timeout:
             return (f'{modes.mode_name(self.profile, self.drive_mode)} not entered within '
                     f'{self.mode_timeout:g} s of enable ({statustext or "no status text"})')
@@ -240,7 +237,7 @@ class AttitudeTargetPath(CommandPath):
         """Whether the autopilot boosts a target's thrust (ArduCopter: ATC_ANGLE_BOOST)."""
         return self.profile == 'ardupilot' and self.vehicle.config.angle_boost
 
-    def drive(self, now, u1, u2, reason):
+    def drive(self, now, u1, u2, reason, mode_shown=True):
         """
         Send the adapter's setpoints for u1, u2 as one SET_ATTITUDE_TARGET.
 
@@ -255,8 +252,7 @@ class AttitudeTargetPath(CommandPath):
             value = angle_target(roll, pitch, tel.yaw0, out)
         else:
             value = rate_target(roll, pitch, yaw_hold_rate(tel.attitude.yaw, tel.yaw0), out)
-        shown, self._asking = not self._asking, False
-        if shown and self._keep_z < 500.0:
+        if mode_shown and self._keep_z < 500.0:
             self._keep_z = min(500.0, self._keep_z + 1000.0 * KEEP_ALIVE_RATE * self.dt)
         return self.send(now, value, reason)
 

@@ -877,13 +877,13 @@ class Bridge:
             _, u1, u2 = self.command
             why = 'driving' if self._mode_confirmed else \
                 f'driving: {modes.mode_name(self.config.profile, self.path.drive_mode)} requested'
-            return self.path.drive(now, u1, u2, why)
+            return self.path.drive(now, u1, u2, why, self._mode_confirmed)
         if state in (State.ARMING, State.HOLDING):
             if state == State.ARMING and not self.params_ready:
                 return Sent('none', (), 'arming: waiting for the autopilot parameters')
             if state == State.ARMING and self._arm_first_frame is None:
                 self._arm_first_frame = now
-            return self.sticks.throttle_min(f'{state}: throttle at minimum')
+            return self.sticks.throttle_min(now, f'{state}: throttle at minimum')
         if state == State.LANDING:
             if self._land_sent is None or now - self._land_sent >= machine.LAND_RESEND:
                 self.sender.land()

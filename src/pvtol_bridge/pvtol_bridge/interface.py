@@ -24,7 +24,8 @@ holds, lands or releases, and never *how*.  Each path answers the same questions
   the reason, having changed nothing;
 - ``ask_mode``: while the heartbeat does not show the mode it drives in yet, ask for
   it, or give the reason to stop trying;
-- ``drive``: what one driving tick sends for (u1, u2);
+- ``drive``: what one driving tick sends for (u1, u2), told whether the heartbeat has
+  shown the mode it drives in (``mode_shown``);
 - ``throttle_min``: the sticks at rest with the throttle at minimum (arming, holding
   on the ground; stick paths only);
 - ``hold_level``: level at the hover estimate while LAND is asked;
@@ -73,11 +74,11 @@ class CommandPath:
         """Ask for ``drive_mode`` (not shown yet, ``waited`` s after enable); '' or why not."""
         return ''
 
-    def drive(self, now, u1, u2, reason):
+    def drive(self, now, u1, u2, reason, mode_shown=True):
         """Send what one driving tick sends for u1, u2; return the Sent with ``reason``."""
         raise NotImplementedError
 
-    def throttle_min(self, reason):
+    def throttle_min(self, now, reason):
         """Send the sticks at rest with the throttle at minimum; return the Sent."""
         raise NotImplementedError
 
@@ -112,8 +113,8 @@ class StickPath(CommandPath):
         """Return the throttle curve in force (before ``start``: the mapping's)."""
         return self._curve or self.vehicle.config.mapping
 
-    def encode(self, sticks, reason):
-        """Send ``sticks``; return the Sent."""
+    def encode(self, now, sticks, reason):
+        """Send ``sticks`` at ``now``; return the Sent."""
         raise NotImplementedError
 
     def curve_for(self, meaning, read):
@@ -150,17 +151,17 @@ class StickPath(CommandPath):
         """Whether the autopilot divides the throttle by cos(tilt) (angle boost)."""
         return self.vehicle.config.angle_boost and self.vehicle.mapping == ANGLE
 
-    def drive(self, now, u1, u2, reason):
-        """Send the sticks of the adapter for u1, u2."""
+    def drive(self, now, u1, u2, reason, mode_shown=True):
+        """Send the sticks of the adapter for u1, u2 (in the pilot's mode: always shown)."""
         sticks = self.vehicle.sticks(now, self.dt, u1, u2, self.curve, self.boost())
-        return self.encode(sticks, reason)
+        return self.encode(now, sticks, reason)
 
-    def throttle_min(self, reason):
+    def throttle_min(self, now, reason):
         """Send throttle at minimum, pitch and roll centred."""
-        return self.encode(rc_mapping.Sticks(0.0, 0.0, 0.0), reason)
+        return self.encode(now, rc_mapping.Sticks(0.0, 0.0, 0.0), reason)
 
     def hold_level(self, now):
         """Send the hover estimate's throttle, pitch and roll centred."""
         throttle = rc_mapping.throttle_for_output(self.curve, self.vehicle.hover_output(now))
-        return self.encode(rc_mapping.Sticks(throttle, 0.0, 0.0),
+        return self.encode(now, rc_mapping.Sticks(throttle, 0.0, 0.0),
                            'landing: LAND requested, hover held')

@@ -197,7 +197,6 @@ class ManualControl(StickPath):
         self._residual = 0.0
         self._last = (0, 0, 0, 0)           #: the last x, y, z, r sent
         self._sent = deque(maxlen=40)       #: (time, z) of the last ticks
-        self._now = 0.0                     #: the time of the tick being sent
         self._landed = True                 #: PX4's landed state (EXTENDED_SYS_STATE)
 
     @property
@@ -266,19 +265,13 @@ class ManualControl(StickPath):
             return None
         return before[-1][1]
 
-    def drive(self, now, u1, u2, reason):
-        """Send the sticks of the adapter for u1, u2 (see ``encode``)."""
-        self._now = now
-        return super().drive(now, u1, u2, reason)
-
-    def encode(self, sticks, reason):
+    def encode(self, now, sticks, reason):
         """
         Send the sticks as MANUAL_CONTROL: z for the thrust asked, x nose down, r holding.
 
         ``sticks.throttle`` is the thrust (the curve is linear, see ``curve``); y is 0
         without the out-of-plane hold.
         """
-        now = self._now
         self.throttle.advance(now)
         if sticks.throttle <= 0.0:
             z, self._residual = 0, 0.0

@@ -90,7 +90,7 @@ class RcOverride(StickPath):
         self.sender.send(mavlink.MAVLink_rc_channels_override_message(system, component,
                                                                       *values))
 
-    def encode(self, sticks, reason):
+    def encode(self, now, sticks, reason):
         """Send the sticks as PWM, each channel's rounding error carried to the next frame."""
         m = self.vehicle.config.mapping
         r_throttle, r_pitch, r_roll = self._residual

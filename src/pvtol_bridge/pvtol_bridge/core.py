@@ -83,6 +83,11 @@ from pvtol_control.nodes.paramspec import build, defaults, ParamError, validate
 
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 PARAM_RETRY = 1.0         #: [s] between PARAM_REQUEST_READ rounds
+#: [s] between the bridge's own HEARTBEATs.  With attitude targets they alone hold
+#: ArduCopter's GCS failsafe off (SET_ATTITUDE_TARGET does not; overrides and
+#: MANUAL_CONTROL do), and the preflight check asks FS_GCS_TIMEOUT 2 s: at 1 Hz a single
+#: lost heartbeat makes a 2 s gap and lands the vehicle, at 2 Hz it takes three in a row.
+GCS_HEARTBEAT = 0.5
 RANGE_RATE = 20.0         #: [Hz] DISTANCE_SENSOR asked at (``ground``; SIH publishes 50)
 RANGE_REQUESTS = 3        #: times it is asked after a silence before it is taken as none
 
@@ -622,7 +627,7 @@ class Bridge:
 
     def tick(self, now):
         """Run one period: heartbeat, stream and parameter requests, watchdogs, one frame."""
-        if self.last_heartbeat_tx is None or now - self.last_heartbeat_tx >= 1.0:
+        if self.last_heartbeat_tx is None or now - self.last_heartbeat_tx >= GCS_HEARTBEAT:
             self.sender.send(mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                 mavlink.MAV_STATE_ACTIVE, 3))

@@ -447,7 +447,7 @@ def _fs_gcs_timeout(c):
                         'the GCS failsafe acts', {name: GCS_TIMEOUT})]
     if value < GCS_TIMEOUT:
         return [Finding(name, value, wanted, WARN, 'below its range (2..120 s): with '
-                        "attitude targets the bridge's 1 Hz heartbeat is all that holds it "
+                        "attitude targets the bridge's 2 Hz heartbeat is all that holds it "
                         'off', {name: GCS_TIMEOUT})]
     return [Finding(name, value, wanted, OK, 'the GCS failsafe acts 2 s after the bridge '
                     'stops')]

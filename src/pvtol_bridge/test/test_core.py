@@ -469,13 +469,14 @@ def test_px4_profile_sends_manual_control():
     assert link.of('RC_CHANNELS_OVERRIDE') == []
 
 
-def test_heartbeat_at_one_hertz_and_stream_requests():
+def test_heartbeat_at_two_hertz_and_stream_requests():
     bridge, link = make(attitude_rate_hz=50.0, position_rate_hz=25.0)
     link.inbox = [(heartbeat(), None)]
     bridge.poll(0.0)
     for i in range(61):
         bridge.tick(0.05 * i)
-    assert len(link.of('HEARTBEAT')) == 4      # t = 0, 1, 2, 3
+    # t = 0, 0.5, ..., 3: a single lost one no longer makes FS_GCS_TIMEOUT's 2 s gap
+    assert len(link.of('HEARTBEAT')) == 7
     reqs = [(m.param1, m.param2) for m in link.of('COMMAND_LONG') if m.command == 511]
     assert (30.0, 20000.0) in reqs and (32.0, 40000.0) in reqs and (245.0, 500000.0) in reqs
 

@@ -561,11 +561,13 @@ def test_a_disarm_in_holding_hands_the_throttle_back_within_a_tick(how):
 
 def test_a_disarm_while_arming_stops_the_throttle_min_sticks():
     rig = arming()
+    withdrawn, mark = rig.t, len(rig.log)
     assert rig.call(rig.bridge.request_arm, False)[0]
     assert rig.bridge.state == State.RELEASING
     rig.step(int(3.0 / DT))
-    assert not arm_commands(rig.since(rig.bridge.transition.t), 1.0)
-    assert not driven(rig.since(rig.bridge.transition.t))
+    assert not arm_commands(rig.since(withdrawn, mark), 1.0)     # the ARM never goes out
+    assert not driven(rig.since(withdrawn, mark))
+    assert rig.bridge.state == State.IDLE and rig.bridge._arm is None
 
 
 def test_a_disarm_while_landing_releases_at_the_heartbeat():
@@ -660,3 +662,17 @@ def test_the_diagram_has_a_line_per_row_in_the_tables_order():
         assert cells == [r.state.value, r.event.value, ' or '.join(s.value for s in r.after),
                          r.action.value, r.why]
     assert '| driving | command_stale | landing or releasing | stop |' in machine.diagram()
+
+
+def test_a_disarm_the_autopilot_refuses_is_retried_until_arm_timeout_then_reported():
+    rig = holding(arm_timeout=2.0)
+    rig.obey_disarm = False
+    asked = rig.t
+    assert rig.call(rig.bridge.request_arm, False)[0]
+    rig.step(int(4.0 / DT))
+    sent = arm_commands(rig.since(asked), 0.0)
+    # every ARM_RESEND from the next tick, within arm_timeout of the request, then no more
+    assert sent == pytest.approx([asked + DT + k * ARM_RESEND for k in range(4)])
+    assert 'disarm not confirmed within 2 s' in rig.bridge.arm_error
+    assert rig.bridge.state == State.HOLDING   # still armed: the sticks stay down
+    assert all(sticks(m) == THROTTLE_MIN for _, m in overrides(rig.since(asked + DT)))

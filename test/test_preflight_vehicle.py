@@ -215,12 +215,10 @@ def test_px4_offboard_with_a_tracker_is_fixed_bytewise(tmp_path):
 
 def test_json_on_stdout_and_python_m_runs_the_command_within_10_s():
     with RealTimeVehicle(heartbeat_rate_hz=1.0, **COPTER_PARM_FAILSAFES) as v:
-        env = dict(os.environ, PYTHONPATH='')
-        env.pop('PYTHONPATH')
-        began = time.monotonic()
+        began = time.monotonic()       # (the environment as is: ROS's PYTHONPATH or the venv)
         done = subprocess.run([sys.executable, '-m', 'pvtol_bridge.preflight', '--url', v.url,
                                '--json'], capture_output=True, text=True, timeout=30,
-                              cwd=ROOT, env=env)
+                              cwd=ROOT)
         took = time.monotonic() - began
         assert done.returncode == 1, done.stderr
         assert took < 10.0

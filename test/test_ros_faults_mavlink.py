@@ -26,8 +26,9 @@ release``, so the vehicle stays armed in STABILIZE on the ground for the next tr
 (with ``land`` it would land and disarm; LAND within 250 ms is measured over UDP in
 test_mavlink_loopback.py for both interfaces).  The vehicle has a radio receiver with
 nobody on the sticks, as SITL has.  Last, ``kill -9`` of the bridge while it drives:
-the firmware keeps the last overrides for RC_OVERRIDE_TIME (3 s), then the receiver's
-sticks (throttle at minimum) are in force, and no radio failsafe, as ArduCopter does.
+with the autopilot set up as the preflight check asks (the simulator's defaults), the
+GCS failsafe acts FS_GCS_TIMEOUT (2 s) after the last override, before the overrides
+would expire (RC_OVERRIDE_TIME 3 s), and no radio failsafe, as ArduCopter does.
 """
 
 import os
@@ -60,7 +61,10 @@ else:
         return launch_description(
             vehicle={'rc_receiver': True}, files=FILES,
             launch_arguments={'controller': 'false', 'vehicle_args': f'--event-log {EVENTS}'},
-            failsafe_action='release', command_timeout=0.15)
+            failsafe_action='release', command_timeout=0.15,
+            # release without a pilot is a blocking preflight finding; this test measures
+            # what a release reaches at the vehicle, so the check only reports here
+            preflight='warn')
 
     def monotonic_of(stamp):
         """Return the host monotonic time of a ROS (system clock) time [s]."""
@@ -165,14 +169,17 @@ else:
                 killed = kill9(pid)
                 time.sleep(3.6)
                 last = events_since(EVENTS, killed - 1.0, {'override'})[-1]['t']
-                expired = events_since(EVENTS, killed, {'override_expired'})
-                self.assertTrue(expired, 'the overrides never expired')
-                held = expired[0]['t'] - last
-                print(f'\nbridge kill -9: the last overrides held {held:.2f} s at the vehicle '
-                      '(RC_OVERRIDE_TIME 3 s), then the receiver; mode changes: '
-                      f'{events_since(EVENTS, killed, {"mode"})}')
-                self.assertAlmostEqual(held, 3.0 + 0.02, delta=0.1)   # + rc_latency
-                self.assertEqual(events_since(EVENTS, killed, {'mode', 'rc_lost'}), [])
+                failsafe = events_since(EVENTS, killed, {'gcs_failsafe'})
+                self.assertTrue(failsafe, 'no GCS failsafe after the kill')
+                after = failsafe[0]['t'] - last
+                print(f'\nbridge kill -9: the GCS failsafe {after:.2f} s after the last '
+                      'override (FS_GCS_TIMEOUT 2 s, checked at 3 Hz), before the overrides '
+                      f'expired (RC_OVERRIDE_TIME 3 s); then: '
+                      f'{events_since(EVENTS, killed, {"mode", "disarm", "armed"})}')
+                self.assertGreaterEqual(after, 2.0)
+                self.assertLessEqual(after, 2.0 + 1.0 / 3.0 + 0.1)
+                self.assertEqual(events_since(EVENTS, killed, {'override_expired', 'rc_lost'}),
+                                 [])
             finally:
                 controller.kill()
                 controller.wait()

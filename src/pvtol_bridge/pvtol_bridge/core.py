@@ -324,8 +324,9 @@ class Bridge:
 
     @property
     def checked(self):
-        """Whether the parameters are in force and the preflight check has run (if wanted)."""
-        return self.params_ready and (not self._preflight_wanted or self.preflight is not None)
+        """Whether the parameters are in force and (``preflight: enforce``) the check has run."""
+        return self.params_ready and (not self._preflight_wanted or self.preflight is not None
+                                      or self.config.preflight != 'enforce')
 
     def link_up(self, now):
         """Whether a heartbeat of the locked vehicle arrived within ``link_timeout``."""
@@ -539,14 +540,21 @@ class Bridge:
                                             self.params_read)
                 return (f'the preflight check has not run yet (waiting for {len(waiting)} '
                         'autopilot parameters)')
-            why = preflight.refusal(self.preflight)
+            why = self._preflight_block()
             if why:
-                return (f'{why} (run python -m pvtol_bridge.preflight --apply, or set '
-                        'preflight: warn)')
+                return why
         if machine.row(self.state, Event.ENABLE) is None:
             return (f'the bridge is {self.state}: LAND was asked (a new enable once LAND '
                     'shows and the release begins, or the vehicle is back in a pilot mode)')
         return self.path.refusal(self.custom_mode, self.params_read)
+
+    def _preflight_block(self):
+        """Return why the preflight check refuses arm and enable ('' if it does not)."""
+        if self.config.preflight != 'enforce' or not self.preflight:
+            return ''
+        why = preflight.refusal(self.preflight)
+        return (f'{why} (run python -m pvtol_bridge.preflight --apply, or set preflight: warn)'
+                if why else '')
 
     def _preflight_summary(self):
         """Return the preflight check's verdict in a few words, for /diagnostics."""
@@ -612,8 +620,9 @@ class Bridge:
             return False, 'refused: disable first (arming needs the throttle at minimum)'
         if self.armed:
             return True, 'already armed'
-        if self.param_error:
-            return False, f'refused: {self.param_error}'
+        why = self.param_error or self._preflight_block()
+        if why:
+            return False, f'refused: {why}'
         if self.state == State.ARMING:
             return True, 'arming: already in progress'
         if not self._fire(Event.ARM_REQUESTED, now):
@@ -671,7 +680,7 @@ class Bridge:
             telemetry_fresh=self.telemetry_fresh(now),
             estimate_fault=bool(self.estimate.fault),
             land_shown=self.custom_mode == modes.land_mode(self.config.profile),
-            param_error=bool(self.param_error),
+            param_error=bool(self.param_error or self._preflight_block()),
             arm_age=now - arm[1] if arm is not None and arm[0] else 0.0,
             arm_timeout=self.config.arm_timeout,
             land_age=self._age(now, self._land_since),
@@ -694,7 +703,7 @@ class Bridge:
             return (f'arm not confirmed within {self.config.arm_timeout:g} s '
                     f'({self.statustext or "no reason"})')
         if event == Event.PARAMS_REFUSED:
-            return f'arm not sent: {self.param_error}'
+            return f'arm not sent: {self.param_error or self._preflight_block()}'
         if event == Event.LAND_TIMEOUT:
             return f'LAND not shown within {machine.LAND_WAIT:g} s'
         if event == Event.LAND_SHOWN:
@@ -799,7 +808,7 @@ class Bridge:
     def _request_params(self, now):
         if self.config.autopilot_params != 'read' or self.param_error:
             return
-        if self._params_applied and self.checked:
+        if self._params_applied and (self.preflight is not None or not self._preflight_wanted):
             return
         checks = [] if self.preflight is not None else list(preflight.missing(
             self.config.profile, self._preflight_options, self.params_read))
@@ -850,9 +859,9 @@ class Bridge:
         if want == self.armed:
             self._arm = None
             return
-        if want and not self.params_ready:
-            # The throttle minimum is the autopilot's RCn_MIN: nothing goes out before it
-            # is read, and arm_timeout counts from then.
+        if want and not self.checked:
+            # The throttle minimum is the autopilot's RCn_MIN, and the preflight check may
+            # refuse: nothing goes out before both, and arm_timeout counts from then.
             self._arm = (want, now, last)
             return
         if not want and now - started > self.config.arm_timeout:
@@ -884,7 +893,7 @@ class Bridge:
                 f'driving: {modes.mode_name(self.config.profile, self.path.drive_mode)} requested'
             return self.path.drive(now, u1, u2, why, self._mode_confirmed)
         if state in (State.ARMING, State.HOLDING):
-            if state == State.ARMING and not self.params_ready:
+            if state == State.ARMING and not self.checked:
                 return Sent('none', (), 'arming: waiting for the autopilot parameters')
             if state == State.ARMING and self._arm_first_frame is None:
                 self._arm_first_frame = now

@@ -677,3 +677,29 @@ def test_enable_waits_for_the_preflight_parameters_then_judges_what_never_came()
     assert bridge.preflight is not None and not bridge.param_error
     ok, why = bridge.request_enable(True, 3.0)
     assert not ok and 'RC_OVERRIDE_TIME' in why and 'not read' in why
+
+
+def test_a_blocking_preflight_finding_refuses_arming_too():
+    # SITL with MAV_GCS_SYSID 1: armed on ~/arm, though the overrides holding the throttle
+    # at minimum were dropped (the autopilot takes no sticks from 255)
+    answers = dict(ARDUCOPTER_READ, **dict(COPTER_PARM, **FIXES))
+    answers['MAV_GCS_SYSID'] = 1
+    bridge, link = make(autopilot_params='read', preflight='enforce')
+    link.inbox = [(heartbeat(), ('127.0.0.1', 5760))] + telemetry(0.0) \
+        + [(param_value(n, v), None) for n, v in answers.items()]
+    bridge.poll(0.0)
+    bridge.tick(0.0)
+    ok, why = bridge.request_arm(True, 0.05)
+    assert not ok and 'preflight: MAV_GCS_SYSID 1' in why and bridge.state == 'idle'
+    # asked before the check has run: it waits for it, then gives up without a frame
+    bridge, link = make(autopilot_params='read', preflight='enforce')
+    link.inbox = [(heartbeat(), ('127.0.0.1', 5760))] + telemetry(0.0)
+    bridge.poll(0.0)
+    assert bridge.request_arm(True, 0.0)[0] and bridge.state == 'arming'
+    link.inbox = [(param_value(n, v), None) for n, v in answers.items()]
+    for i in range(1, 10):
+        bridge.poll(0.05 * i)
+        bridge.tick(0.05 * i)
+    assert bridge.state == 'idle' and 'MAV_GCS_SYSID' in bridge.arm_error
+    assert link.of('RC_CHANNELS_OVERRIDE') == []
+    assert not [m for m in link.of('COMMAND_LONG') if m.command == 400]

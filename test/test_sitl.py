@@ -18,7 +18,12 @@ The bridge against real ArduPilot firmware: ArduCopter SITL, flown as the README
 Skipped, saying why, unless ``PVTOL_ARDUPILOT_SITL`` names an ``arducopter`` SITL binary
 (../shared/rigs/build_sitl.sh builds one beside the repository, in about 10 minutes).
 Its ``copter.parm`` is found beside the build (Tools/autotest/default_params) or named
-by ``PVTOL_ARDUPILOT_SITL_PARM``; it is used untouched (MOT_THST_HOVER stays 0.39).
+by ``PVTOL_ARDUPILOT_SITL_PARM``; it is used as shipped (MOT_THST_HOVER stays 0.39), with
+what the preflight check's ``--apply`` writes on it added as a second defaults file
+(``PREFLIGHT_FIXES``): the bridge refuses enable on copter.parm as shipped (issue 28),
+and a user runs ``python -m pvtol_bridge.preflight --apply`` first.  A fresh EEPROM per
+flight makes the second file the same as an ``--apply`` before the flight;
+test_sitl_preflight.py checks on SITL that ``--apply`` writes exactly these.
 
 SITL binds its MAVLink ports on every interface, so each flight runs in a private
 network namespace (``unshare -n``, then ``ip link set lo up``): SITL and the embedded
@@ -32,8 +37,9 @@ means a fresh EEPROM, so the defaults are the file's.  Each flight is the README
 and the figures of the real-autopilot acceptance are printed and asserted.  About
 2.5 minutes a mode (SITL streams its position 40 s after boot; the flight is 95 s).
 The attitude-target interface flies the same, armed in STABILIZE and switched to
-GUIDED_NOGPS by the bridge, with copter.parm plus one line, GUID_OPTIONS 8; without
-that line enable is refused, saying why.
+GUIDED_NOGPS by the bridge, with copter.parm plus one line, GUID_OPTIONS 8 (and the
+preflight's fixes for attitude targets); without that line enable is refused, saying
+why.
 """
 
 import csv
@@ -85,9 +91,52 @@ pytestmark = [pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or 
 
 STEP = (65.0, 1.0, 1.5)
 
+#: What ``python -m pvtol_bridge.preflight --apply`` writes on copter.parm as shipped,
+#: by (command_interface, safety pilot): the one list of it (test_sitl_preflight.py
+#: asserts each against the command on SITL, so it cannot drift).  Pilot absent, the
+#: GCS failsafe lands the vehicle 2 s after the bridge stops, before the last sticks
+#: expire (RC_OVERRIDE_TIME 3); a safety pilot gets the sticks back after 1 s.
+PREFLIGHT_FIXES = {
+    ('rc_override', 'absent'): {'FS_GCS_TIMEOUT': 2, 'FS_GCS_ENABLE': 5, 'FS_OPTIONS': 0,
+                                'FS_THR_ENABLE': 3},
+    ('attitude_target', 'absent'): {'FS_GCS_TIMEOUT': 2, 'FS_GCS_ENABLE': 5, 'FS_OPTIONS': 0,
+                                    'FS_THR_ENABLE': 3, 'GUID_TIMEOUT': 1},
+    ('rc_override', 'present'): {'RC_OVERRIDE_TIME': 1, 'FS_GCS_ENABLE': 5,
+                                 'FS_GCS_TIMEOUT': 2},
+}
+FIXED = PREFLIGHT_FIXES['rc_override', 'absent']      #: what most flights fly with
+
+
+def bridge_params(tmp_path, name='bridge.yaml', **changes):
+    """Return mavlink_ardupilot_sitl.yaml with ``changes`` in its bridge section, as a file."""
+    import yaml
+    with open(find_config('mavlink_ardupilot_sitl.yaml')) as stream:
+        doc = yaml.safe_load(stream)
+    for key, section in doc.items():
+        if key.endswith('pvtol_bridge'):
+            section['ros__parameters'].update(changes)
+    params = tmp_path / name
+    params.write_text(yaml.safe_dump(doc))
+    return params
+
+
+def sitl_defaults(folder, parm=None, fixes=FIXED):
+    """
+    Return SITL's ``--defaults``: ``parm`` (copter.parm), then ``fixes`` as a second file.
+
+    ``fixes`` {name: value} is written to preflight_fixes.parm in ``folder`` (later files
+    win); None or empty: ``parm`` alone, as shipped.
+    """
+    files = [str(parm or _parm())]
+    if fixes:
+        extra = Path(folder) / 'preflight_fixes.parm'
+        extra.write_text(''.join(f'{k} {v}\n' for k, v in fixes.items()))
+        files.append(str(extra))
+    return ','.join(files)
+
 
 def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.5,
-         duration=95):
+         duration=95, fixes=FIXED):
     out = tmp_path / f'{mode}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
               '--mavlink-url', 'tcp:127.0.0.1:5760', '--engage' if engage else '--arm',
@@ -97,7 +146,7 @@ def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.
     if not engage:
         at = runner.index('--duration')
         runner[at:at] = ['--setpoint-step', *(str(v) for v in STEP)]
-    done = _beside_sitl(runner, tmp_path, parm=parm, beside=beside)
+    done = _beside_sitl(runner, tmp_path, parm=parm, beside=beside, fixes=fixes)
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     with open(out, newline='') as stream:
         reader = csv.DictReader(stream)
@@ -108,15 +157,17 @@ def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.
     return summary, rows
 
 
-def _beside_sitl(command, folder, timeout=420, parm=None, expect_ok=True, beside=None):
+def _beside_sitl(command, folder, timeout=420, parm=None, expect_ok=True, beside=None,
+                 fixes=FIXED):
     """
     Run ``command`` in a private network namespace with SITL started beside it.
 
+    SITL's defaults: ``parm`` (copter.parm) and ``fixes`` (``sitl_defaults``).
     ``beside``: another command run there too (``sitl_pilot.py``), its output in
     beside.log in ``folder``.
     """
-    sitl = [BINARY, '--model', 'quad', '--speedup', '1', '--defaults', str(parm or _parm()),
-            '-I0']
+    sitl = [BINARY, '--model', 'quad', '--speedup', '1',
+            '--defaults', sitl_defaults(folder, parm, fixes), '-I0']
     extra = ''
     if beside:
         extra = '{ ' + ' '.join(_quote(a) for a in beside) + ' > beside.log 2>&1 & } ; '
@@ -181,17 +232,13 @@ def test_arducopter_sitl_through_ros2_launch(tmp_path):
     assert not failures(figures), failures(figures)
 
 
+ATTITUDE_FIXES = PREFLIGHT_FIXES['attitude_target', 'absent']
+
+
 def _attitude_target_setup(tmp_path, guid_options, mapping='auto'):
     """Return (bridge params file with command_interface attitude_target, SITL defaults)."""
-    import yaml
-    with open(find_config('mavlink_ardupilot_sitl.yaml')) as stream:
-        doc = yaml.safe_load(stream)
-    for key, section in doc.items():
-        if key.endswith('pvtol_bridge'):
-            section['ros__parameters'].update(command_interface='attitude_target',
-                                              pitch_mapping=mapping)
-    params = tmp_path / 'attitude_target.yaml'
-    params.write_text(yaml.safe_dump(doc))
+    params = bridge_params(tmp_path, 'attitude_target.yaml',
+                           command_interface='attitude_target', pitch_mapping=mapping)
     parm = tmp_path / 'copter.parm'          # copter.parm as it is, GUID_OPTIONS appended
     extra = '' if guid_options is None else f'\nGUID_OPTIONS {guid_options}\n'
     parm.write_text(_parm().read_text() + extra)
@@ -202,7 +249,7 @@ def _attitude_target_setup(tmp_path, guid_options, mapping='auto'):
 def test_arducopter_sitl_flies_attitude_targets_in_guided_nogps(mapping, tmp_path):
     """SET_ATTITUDE_TARGET in GUIDED_NOGPS with GUID_OPTIONS 8: the same acceptance."""
     params, parm = _attitude_target_setup(tmp_path, 8, mapping)
-    summary, rows = _fly('stabilize', tmp_path, params, parm)
+    summary, rows = _fly('stabilize', tmp_path, params, parm, fixes=ATTITUDE_FIXES)
     figures = flight_figures(rows, (0.0, 1.5), (STEP,))
     _report(f'attitude targets ({mapping}) in GUIDED_NOGPS', figures)
     assert not failures(figures), failures(figures)
@@ -215,7 +262,7 @@ def test_arducopter_sitl_refuses_attitude_targets_without_guid_options_bit_3(tmp
               '--mavlink-url', 'tcp:127.0.0.1:5760', '--arm', '--mavlink-params', str(params),
               '--flight-mode', 'stabilize', '--setpoint', '0', '1.5', '--duration', '5',
               '--csv', str(tmp_path / 'refused.csv'), '--no-plot']
-    done = _beside_sitl(runner, tmp_path, parm=parm, expect_ok=False)
+    done = _beside_sitl(runner, tmp_path, parm=parm, expect_ok=False, fixes=ATTITUDE_FIXES)
     print(done.stderr.strip().splitlines()[-1])
     assert done.returncode != 0
     assert 'GUID_OPTIONS is 0: bit 3' in done.stderr
@@ -251,9 +298,12 @@ def test_arducopter_sitl_holds_the_setpoint_in_a_steady_3_m_s_wind(mode, interfa
     wind = {'SIM_WIND_T': 1, 'SIM_WIND_SPD': 3, 'SIM_WIND_DIR': WIND_FROM[side]}
     params = None
     base = None
+    fixes = FIXED
     if interface == 'attitude_target':
         params, base = _attitude_target_setup(tmp_path, 8)
-    summary, rows = _fly(mode, tmp_path, params, _parm_with(tmp_path, wind, base))
+        fixes = ATTITUDE_FIXES
+    summary, rows = _fly(mode, tmp_path, params, _parm_with(tmp_path, wind, base),
+                         fixes=fixes)
     figures = wind_figures(rows, (0.0, 1.5), (STEP,), wind=3.0)
     _wind_report(f'3 m/s from {side}, {mode.upper()}, {interface}', tmp_path, figures)
     assert not failures(figures, WIND_BOUNDS), failures(figures, WIND_BOUNDS)
@@ -291,11 +341,24 @@ def _climb_stopped_below(z0, vz0):
     return max(2.0, z0 + stop) + 0.1
 
 
+PILOT_FIXES = PREFLIGHT_FIXES['rc_override', 'present']
+
+
 def test_arducopter_sitl_a_safety_pilot_hands_over_in_the_air_and_takes_back(tmp_path):
-    """The pilot (SITL's radio) flies up in ALT_HOLD, STABILIZE, the bridge engages."""
+    """
+    The pilot (SITL's radio) flies up in ALT_HOLD, STABILIZE, the bridge engages.
+
+    A safety pilot holds the radio, so the bridge says so (``safety_pilot: present``) and
+    the autopilot has the check's fixes for that case (``--apply --pilot present``):
+    RC_OVERRIDE_TIME 1, the pilot's sticks back 1 s after the bridge stops.  Not
+    ``preflight: warn``: this is the flight a user makes with a pilot, and the pilot
+    absent's fixes would be wrong for it (3 s of stale sticks the pilot cannot correct,
+    and a GCS failsafe that lands under the pilot's hands).
+    """
     beside = [sys.executable, PILOT, 'pilot', '60']
-    summary, rows = _fly('stabilize', tmp_path, beside=beside, engage=True, z=2.0,
-                         duration=150)
+    params = bridge_params(tmp_path, safety_pilot='present')
+    summary, rows = _fly('stabilize', tmp_path, params, beside=beside, engage=True, z=2.0,
+                         duration=150, fixes=PILOT_FIXES)
     log = (tmp_path / 'beside.log').read_text()
     print(log[-800:])
     t, z, driving, mode = rows['t'], rows['z'], rows['driving'], rows['mode']
@@ -321,10 +384,11 @@ def test_arducopter_sitl_the_airborne_start_through_ros2_launch_with_enable_only
     """The same safety pilot; the bridge node and the controller through ros2 launch."""
     scenario = _ros_scenario(tmp_path, 2.0)
     out = tmp_path / 'ros.json'
+    params = bridge_params(tmp_path, safety_pilot='present')     # as the test above
     flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
-              str(scenario), str(find_config('mavlink_ardupilot_sitl.yaml')), str(out),
-              '--engage']
-    _beside_sitl(flight, tmp_path, beside=[sys.executable, PILOT, 'pilot', '60'])
+              str(scenario), str(params), str(out), '--engage']
+    _beside_sitl(flight, tmp_path, beside=[sys.executable, PILOT, 'pilot', '60'],
+                 fixes=PILOT_FIXES)
     result = json.loads(out.read_text())
     print('through ros2 launch:', result)
     print((tmp_path / 'beside.log').read_text()[-600:])

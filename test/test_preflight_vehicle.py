@@ -48,6 +48,8 @@ os.environ.setdefault('MAVLINK20', '1')
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402, I100
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, 'test'))
+from vehicle_links import Inbox  # noqa: E402 (beside this file)
 
 
 def free_port():
@@ -233,30 +235,6 @@ def test_json_on_stdout_and_python_m_runs_the_command_within_10_s():
 
 
 # --------------------------------------------------- the simulator's parameters
-
-
-class Inbox:
-    """A link for the vehicle alone: the test hands it messages, it keeps what it sends."""
-
-    def __init__(self):
-        self.inbox, self.sent = [], []
-
-    def send(self, message):
-        self.sent.append(message)
-
-    def receive(self):
-        out, self.inbox = self.inbox, []
-        return out
-
-    def pin(self, address):
-        pass
-
-    def close(self):
-        pass
-
-    def values(self):
-        return [(m.param_id, m.param_value, m.param_type) for m in self.sent
-                if m.get_type() == 'PARAM_VALUE']
 
 
 def from_gcs(message, system=255):

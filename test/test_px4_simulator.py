@@ -56,6 +56,7 @@ G = 9.80665
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import test_mavlink_loopback as _loopback  # noqa: E402 (beside this file)
+from vehicle_links import Inbox  # noqa: E402 (beside this file)
 
 
 def scenario():
@@ -70,26 +71,6 @@ def sih_calibration(**changes):
     values['hover_seed'] = 0.0             # start from MPC_THR_HOVER, the wrong one
     values.update(changes)
     return values
-
-
-class Inbox:
-    """A link for the vehicle alone: the test hands it messages, it keeps what it sends."""
-
-    def __init__(self):
-        self.inbox, self.sent = [], []
-
-    def send(self, message):
-        self.sent.append(message)
-
-    def receive(self):
-        out, self.inbox = self.inbox, []
-        return out
-
-    def pin(self, address):
-        pass
-
-    def of(self, kind):
-        return [m for m in self.sent if m.get_type() == kind]
 
 
 def from_gcs(message, system=255):

@@ -82,11 +82,18 @@ def _quote(arg):
     return "'" + arg.replace("'", "'\\''") + "'"
 
 
-def _beside_px4(command, folder, timeout=420):
-    """Run ``command`` in a private network namespace with PX4 SIH started beside it."""
+def _beside_px4(command, folder, timeout=420, px4_params=None):
+    """
+    Run ``command`` in a private network namespace with PX4 SIH started beside it.
+
+    ``px4_params`` {name: value}: set at PX4's start (``PX4_PARAM_<NAME>``), as the
+    preflight check's ``--apply`` would have written them.
+    """
     build = str(Path(BUILD).resolve())
+    preset = ''.join(f'PX4_PARAM_{k}={v} ' for k, v in (px4_params or {}).items())
     script = ('ip link set lo up && cd "$1" && mkdir -p px4w && '
-              f'{{ PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim {_quote(build)}/bin/px4 -d '
+              f'{{ {preset}PX4_SIM_MODEL=sihsim_quadx PX4_SIMULATOR=sihsim '
+              f'{_quote(build)}/bin/px4 -d '
               f'-w "$1/px4w" {_quote(build)}/etc > px4.log 2>&1 & px4=$!; }} && sleep 4 && '
               f'{" ".join(_quote(a) for a in command)}; status=$?; '
               'kill "$px4" 2>/dev/null; wait "$px4"; exit $status')
@@ -109,7 +116,7 @@ def _params(tmp_path, **changes):
     return path
 
 
-def _fly(name, tmp_path, mode='stabilize', **changes):
+def _fly(name, tmp_path, mode='stabilize', px4_params=None, **changes):
     out = tmp_path / f'{name}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
               '--mavlink-url', 'udpin:127.0.0.1:14550', '--arm',
@@ -121,14 +128,14 @@ def _fly(name, tmp_path, mode='stabilize', **changes):
     recorder = [sys.executable, str(HERE / 'px4_truth.py'), str(truth), '125']
     both = ['sh', '-c', f'{" ".join(map(_quote, recorder))} & '
             f'{" ".join(map(_quote, runner))}; status=$?; wait; exit $status']
-    done, log = _beside_px4(both, tmp_path)
+    done, log = _beside_px4(both, tmp_path, px4_params=px4_params)
     if done.returncode != 0 and 'stale' in done.stderr:
         # PX4 in lockstep with SIH on a loaded 2-core machine: its telemetry stopped for
         # over 0.25 s once in about five flights and the controller stopped, as it must;
         # that is the machine, not the bridge: fly once more, saying so
         said = [line for line in done.stderr.splitlines() if line.startswith('error:')]
         print(f'  {name}: {said[-1] if said else done.stderr.strip()[-200:]}; flown again')
-        done, log = _beside_px4(both, tmp_path)
+        done, log = _beside_px4(both, tmp_path, px4_params=px4_params)
     assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], log[-2000:])
     summary = json.loads(done.stdout.strip().splitlines()[-1])
     with open(out, newline='') as stream:
@@ -147,11 +154,17 @@ def _report(title, figures):
         print(f'  {name:16s} {value:9.4f}' + (f'  (issue 17: {bound:g})' if bound else ''))
 
 
+#: What the preflight check's --apply writes on PX4 as it boots for OFFBOARD with nobody
+#: on the sticks (test_px4_sitl_preflight checks it on SIH): COM_OBL_RC_ACT 0, Position,
+#: blocks, so the bridge refuses OFFBOARD without it.  The stick flights need nothing.
+OFFBOARD_FIXES = {'COM_OBL_RC_ACT': 4, 'NAV_RCL_ACT': 3}
 FLIGHTS = {'stabilized': ('stabilize', {}), 'acro': ('acro', {}),
            'offboard_quaternion': ('stabilize', {'command_interface': 'attitude_target',
-                                                 'pitch_mapping': 'angle'}),
+                                                 'pitch_mapping': 'angle',
+                                                 'px4_params': OFFBOARD_FIXES}),
            'offboard_rates': ('stabilize', {'command_interface': 'attitude_target',
-                                            'pitch_mapping': 'rate'})}
+                                            'pitch_mapping': 'rate',
+                                            'px4_params': OFFBOARD_FIXES})}
 
 
 @pytest.fixture(scope='module')
@@ -197,7 +210,11 @@ def test_px4_sitl_flight_figures(name, tmp_path, own_hold):
     print('  SIH truth:', {k: round(v, 3) for k, v in _truth.truth_figures(
         truth, 25.0, 70.0).items()})
     print('  issue 17 bounds missed:', failures(figures) or 'none')
-    assert 'Failsafe activated' not in log                # no PX4 failsafe in the flight
+    # no PX4 failsafe in the flight: after the run's own LAND (the bridge's failsafe at
+    # the end) its MANUAL_CONTROL stops, and with NAV_RCL_ACT 3 (Land, the preflight's
+    # fix) PX4 says "Failsafe activated" while it lands: that is after the flight
+    flight_log = log.split('Landing at current position')[0]
+    assert 'Failsafe activated' not in flight_log
     assert not failures(figures), failures(figures)
 
 

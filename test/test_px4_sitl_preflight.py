@@ -72,6 +72,7 @@ def test_px4_sitl_preflight_then_the_bridge_killed_in_offboard(tmp_path):
     assert 'NAV_RCL_ACT' in _severity(first, 'warn')
     assert apply['status'] == 0 and again['status'] == 0 and not _severity(again, 'block')
     fixes = first['json']['fixes']
+    assert fixes == test_px4_sitl.OFFBOARD_FIXES     # what the OFFBOARD flights start with
     assert {line.split()[1] for line in apply['json']['changed']} == set(fixes)
     for name, value in fixes.items():        # read back as written (integers bytewise)
         assert _findings(again)[name]['value'] == pytest.approx(value), name

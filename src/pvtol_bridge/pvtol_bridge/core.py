@@ -352,6 +352,11 @@ class Bridge:
         self.values_in_force = merged
         self.adapter.configure(adapter)
         self.estimate.limit = config.estimate_jump_limit
+        # failsafe_action and angle_max are rules of the check: judge them anew
+        self._preflight_options = preflight.Options.from_values(
+            self.values, config.safety_pilot, self.values['angle_max'])
+        if self.preflight is not None:
+            self._run_preflight()
 
     # ---------------------------------------------------------------- inputs
 

@@ -703,3 +703,14 @@ def test_a_blocking_preflight_finding_refuses_arming_too():
     assert bridge.state == 'idle' and 'MAV_GCS_SYSID' in bridge.arm_error
     assert link.of('RC_CHANNELS_OVERRIDE') == []
     assert not [m for m in link.of('COMMAND_LONG') if m.command == 400]
+
+
+def test_a_failsafe_action_changed_at_run_time_is_judged_by_the_check_again():
+    bridge, _ = read_bridge(dict(ARDUCOPTER_READ, **dict(COPTER_PARM, **FIXES)))
+    assert bridge.request_enable(True, 0.5)[0]
+    bridge.request_enable(False, 0.5)
+    bridge.reconfigure(dict(bridge.values, failsafe_action='release'))   # nobody on the radio
+    ok, why = bridge.request_enable(True, 0.55)
+    assert not ok and 'preflight: failsafe_action release (wanted land)' in why
+    bridge.reconfigure(dict(bridge.values, failsafe_action='land'))
+    assert bridge.status(0.55)['preflight'] == 'ok: 0 blocking, 0 warnings (enforce)'

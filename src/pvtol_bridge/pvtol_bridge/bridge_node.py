@@ -192,8 +192,8 @@ class BridgeNode(Node):
         if not blocks:
             log.info(f'preflight: nothing blocks a flight ({len(findings)} settings checked)')
         elif self.core.config.preflight == 'enforce':
-            log.error(f'preflight: enable refused until {len(blocks)} setting(s) are fixed '
-                      '(python -m pvtol_bridge.preflight --apply)')
+            log.error(f'preflight: arm and enable refused until {len(blocks)} setting(s) are '
+                      'fixed (python -m pvtol_bridge.preflight --apply)')
 
     def _on_tick(self):
         now = time.monotonic()

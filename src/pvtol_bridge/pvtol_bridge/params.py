@@ -242,8 +242,8 @@ BRIDGE_PARAMS = (
               'long: enable is refused, saying which are missing [s]', 1.0, 120.0),
     ParamSpec('preflight', 'enforce',
               'with autopilot_params read, the preflight check (pvtol_bridge.preflight) runs '
-              'on the parameters read: enforce refuses enable on a blocking finding, warn only '
-              'reports (/diagnostics preflight_*); every finding is on /diagnostics either way',
+              'on the parameters read: enforce refuses arm and enable on a blocking finding, '
+              'warn only reports; every finding is on /diagnostics (preflight_*) either way',
               read_only=True, choices=PREFLIGHT_MODES),
     ParamSpec('safety_pilot', 'absent',
               'absent: nobody holds the radio, so the autopilot must land by itself when the '

@@ -67,17 +67,19 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from pvtol_bridge import autopilot, machine, modes, preflight
+from pvtol_bridge import autopilot, machine, modes, preflight, room
 from pvtol_bridge.adapter import AdapterConfig, VehicleAdapter
 from pvtol_bridge.attitude import DIRECT
 from pvtol_bridge.attitude_target import AttitudeTargetPath
 from pvtol_bridge.consistency import EstimateCheck
+from pvtol_bridge.external_nav import ExternalNav
 from pvtol_bridge.machine import Action, Event, State
 from pvtol_bridge.manual_control import ManualControl
 from pvtol_bridge.params import AUTOPILOT_PARAMS, BRIDGE_PARAMS, COMMAND_INTERFACES
-from pvtol_bridge.params import FAILSAFE_ACTIONS, PREFLIGHT_MODES, PROFILES
+from pvtol_bridge.params import FAILSAFE_ACTIONS, POSE_SOURCES, PREFLIGHT_MODES, PROFILES
 from pvtol_bridge.rc_override import RcOverride
 from pvtol_bridge.sender import mavlink, NOTHING, Sender, Sent
+from pvtol_bridge.tracker import TrackerInput
 from pvtol_control.core import frames
 from pvtol_control.nodes.paramspec import build, defaults, ParamError, validate
 
@@ -121,6 +123,8 @@ class BridgeConfig:
     estimate_jump_limit: float = _DEFAULT['estimate_jump_limit']
     preflight: str = _DEFAULT['preflight']
     safety_pilot: str = _DEFAULT['safety_pilot']
+    pose_source: str = _DEFAULT['pose_source']
+    tracker_timeout: float = _DEFAULT['tracker_timeout']
 
     def __post_init__(self):
         """Refuse settings outside the known choices."""
@@ -134,6 +138,8 @@ class BridgeConfig:
                              f'{AUTOPILOT_PARAMS}')
         if self.preflight not in PREFLIGHT_MODES:
             raise ParamError(f'preflight {self.preflight!r} not in {PREFLIGHT_MODES}')
+        if self.pose_source not in POSE_SOURCES:
+            raise ParamError(f'pose_source {self.pose_source!r} not in {POSE_SOURCES}')
         if self.command_interface not in COMMAND_INTERFACES:
             raise ParamError(f'command_interface {self.command_interface!r} not in '
                              f'{COMMAND_INTERFACES}')
@@ -193,9 +199,25 @@ class Bridge:
         self.values = validate(BRIDGE_PARAMS, values or {})   #: configured parameters
         self.values_in_force = self.values   #: with the autopilot's, once read
         self.adapter = VehicleAdapter(adapter, no_trainer=config.attitude_target)
+        v = self.values
+        #: the motion-capture pose (``pose_source: tracker``), else None
+        self.tracker = None
+        if config.pose_source == 'tracker':
+            plane = room.Plane(v['tracker_origin_x'], v['tracker_origin_y'],
+                               v['tracker_origin_z'], v['tracker_yaw']) \
+                if v['tracker_plane'] == 'room' else None
+            self.tracker = TrackerInput(config.tracker_timeout, config.estimate_jump_limit,
+                                        v['tracker_velocity_window'], plane,
+                                        v['tracker_origin_z'])
+            self.adapter.telemetry.tracking = True
+        self._aligned_at = None         #: the last ATTITUDE the tracker's pitch was aligned by
         #: the position against its velocity: a watchdog (``consistency``)
         self.estimate = EstimateCheck(config.estimate_jump_limit)
         self.sender = Sender(link, config.profile)
+        #: the tracker's pose into the autopilot's EKF (with a tracker)
+        self.external_nav = ExternalNav(self.sender, v['tracker_forward_rate_hz'],
+                                        (v['ekf_origin_latitude'], v['ekf_origin_longitude'],
+                                         v['ekf_origin_altitude']))
         stick_path = ManualControl if config.profile == 'px4' else RcOverride
         #: the sticks of the profile: arming and holding on the ground use them
         self.sticks = stick_path(config.profile, self.sender, self.adapter, config.rate_hz)
@@ -352,6 +374,10 @@ class Bridge:
         self.values_in_force = merged
         self.adapter.configure(adapter)
         self.estimate.limit = config.estimate_jump_limit
+        if self.tracker is not None:
+            self.tracker.configure(config.tracker_timeout, config.estimate_jump_limit,
+                                   merged['tracker_velocity_window'])
+        self.external_nav.rate_hz = merged['tracker_forward_rate_hz']
         # failsafe_action and angle_max are rules of the check: judge them anew
         self._preflight_options = preflight.Options.from_values(
             self.values, config.safety_pilot, self.values['angle_max'])
@@ -378,6 +404,26 @@ class Bridge:
             self.command_gap_max = max(self.command_gap_max, now - self.command[0])
         self.command = (now, frames.u1_from_thrust_accel(accel_z), pitch_accel)
         return True
+
+    def set_tracker_pose(self, now, taken, position, q):
+        """
+        Take a tracker pose (``pose_source: tracker``); return its PoseSample or None.
+
+        ``taken``: when the tracker took it, on our clock [s]; ``position`` (east,
+        north, up) [m] and ``q`` (w, x, y, z) in the room's ENU/FLU.  A refused sample
+        (``tracker``: not finite, not newer, a jump) changes nothing and is counted; an
+        accepted one is forwarded to the autopilot (``external_nav``).
+        """
+        if self.tracker is None:
+            return None
+        pose = self.tracker.on_pose(now, taken, position, q)
+        if pose is None:
+            return None
+        self.external_nav.offer(now, pose)
+        sample = self.adapter.telemetry.on_tracker(now, pose, self.tracker.pitch())
+        if sample is not None and self.state == State.DRIVING:
+            self.adapter.measure(now, sample)
+        return sample
 
     def poll(self, now):
         """Read what the link has received; return the new Pose/Imu samples, oldest first."""
@@ -431,6 +477,8 @@ class Bridge:
             if msg.type != mavlink.MAV_TYPE_GCS:
                 self._heartbeat(msg, now)
         elif kind == 'ATTITUDE':
+            if self.tracker is not None:
+                self._align_tracker(now, msg.pitch)
             return self.adapter.telemetry.on_attitude(now, msg)
         elif kind == 'LOCAL_POSITION_NED':
             pose = self.adapter.telemetry.on_position(now, msg)
@@ -452,6 +500,15 @@ class Bridge:
         if kind in self.sticks.observes:
             self.sticks.observe(msg, now)   # what the stick path reads of the autopilot
         return None
+
+    def _align_tracker(self, now, pitch):
+        """Align the tracker's pitch with the autopilot's while not driving (``tracker``)."""
+        last, self._aligned_at = self._aligned_at, now
+        if self.state not in (State.DRIVING, State.LANDING) and last is not None \
+                and self.tracker.fresh(now):
+            self.tracker.align(now - last, pitch)
+            if self.adapter.telemetry.tracker_pitch is not None:
+                self.adapter.telemetry.tracker_pitch = self.tracker.pitch()
 
     def _heartbeat(self, msg, now):
         self.last_heartbeat_rx = now
@@ -516,6 +573,8 @@ class Bridge:
         self._mode_before = self.custom_mode
         self._mode_confirmed = self.custom_mode == self.path.drive_mode
         self._enabled_at = now
+        if self.tracker is not None:
+            self.tracker.hold_plane()
         mapping, on_ground = self._starting
         self.adapter.start(now, mapping, self.hover_seed, on_ground)
         self._land_since = self._release_until = None
@@ -533,7 +592,10 @@ class Bridge:
         if not self.telemetry_fresh(now):
             return ('no fresh ATTITUDE and LOCAL_POSITION_NED (the autopilot needs a position '
                     'estimate; SITL takes about 40 s after boot)')
-        if self.estimate.fault:
+        if self.tracker is not None and not self.tracker.fresh(now):
+            return (f'no fresh tracker pose ({self._tracker_words(now)}; is the '
+                    'motion-capture driver publishing on tracker_topic?)')
+        if self.tracker is None and self.estimate.fault:
             return f"the autopilot's position estimate is not believed: {self.estimate.fault}"
         if self.param_error:
             return self.param_error
@@ -650,6 +712,10 @@ class Bridge:
         if up:
             self._request_streams(now)
             self._request_params(now)
+            if self.tracker is not None:
+                seen = self._rx.get('LOCAL_POSITION_NED')
+                self.external_nav.tick(now, seen is not None and now - seen < 1.0)
+                self.external_nav.flush(now)
         gap = None if self._last_tick is None else now - self._last_tick
         self._last_tick = now
         if gap is not None:
@@ -683,7 +749,8 @@ class Bridge:
             link_up=up,
             command_fresh=self.command_fresh(now),
             telemetry_fresh=self.telemetry_fresh(now),
-            estimate_fault=bool(self.estimate.fault),
+            tracker_fresh=self.tracker is None or self.tracker.fresh(now),
+            estimate_fault=self.tracker is None and bool(self.estimate.fault),
             land_shown=self.custom_mode == modes.land_mode(self.config.profile),
             param_error=bool(self.param_error or self._preflight_block()),
             arm_age=now - arm[1] if arm is not None and arm[0] else 0.0,
@@ -702,6 +769,8 @@ class Bridge:
         if event == Event.TELEMETRY_STALE:
             return ('telemetry stale (ATTITUDE or LOCAL_POSITION_NED older than '
                     f'{self.config.telemetry_timeout:g} s)')
+        if event == Event.TRACKER_STALE:
+            return f'tracker pose stale ({self._tracker_words(now)})'
         if event == Event.ESTIMATE_FAULT:
             return f"the autopilot's position estimate is not believed: {self.estimate.fault}"
         if event == Event.ARM_TIMEOUT:
@@ -714,6 +783,13 @@ class Bridge:
         if event == Event.LAND_SHOWN:
             return 'LAND shown'
         return ''
+
+    def _tracker_words(self, now):
+        """Return the tracker's age, timeout and last refusal, in words."""
+        t = self.tracker
+        words = (f'none within tracker_timeout {t.timeout:g} s' if t.last is None else
+                 f'{t.age(now):.2f} s old, tracker_timeout {t.timeout:g} s')
+        return words + (f'; last refused: {t.refusal}' if t.refusal else '')
 
     def shutdown(self, now):
         """Run the failsafe at once (the caller is going away); send it a few times."""
@@ -955,7 +1031,12 @@ class Bridge:
             'boot_clock_reboots': self.telemetry.boot_clock.reboots,
             'estimate_gap_max': self.estimate.worst,
             'preflight': self._preflight_summary(),
+            'pose_source': cfg.pose_source,
         }
+        if self.tracker is not None:
+            status.update(self.tracker.status(now))
+            status['tracker_forwarded'] = self.external_nav.sent
+            status['ekf_origin_sends'] = self.external_nav.origin_sends
         for finding in self.preflight or ():
             if finding.severity != preflight.OK:
                 status[f'preflight_{finding.name}'] = preflight.text(finding)

@@ -74,6 +74,7 @@ class Event(str, Enum):
     MODE_TIMEOUT = 'mode_timeout'            #: the path's mode not entered in its time
     COMMAND_STALE = 'command_stale'          #: cmd_accel older than command_timeout
     TELEMETRY_STALE = 'telemetry_stale'      #: ATTITUDE or position older than its timeout
+    TRACKER_STALE = 'tracker_stale'          #: no tracker pose within tracker_timeout
     ESTIMATE_FAULT = 'estimate_fault'        #: the position runs away from its velocity
     LINK_LOST = 'link_lost'                  #: no vehicle heartbeat for link_timeout
     LAND_SHOWN = 'land_shown'                #: the heartbeat shows LAND
@@ -158,6 +159,8 @@ _ROWS = (
         'no fresh cmd_accel: the controller is gone'),
     Row(S.DRIVING, E.TELEMETRY_STALE, FAILSAFE, A.STOP,
         'no fresh pose: the controller flies blind'),
+    Row(S.DRIVING, E.TRACKER_STALE, FAILSAFE, A.STOP,
+        'no fresh tracker pose (occlusion, the driver gone): the controller flies blind'),
     Row(S.DRIVING, E.ESTIMATE_FAULT, FAILSAFE, A.STOP,
         "the autopilot's position is not believed"),
     Row(S.DRIVING, E.MODE_TIMEOUT, FAILSAFE, A.STOP,
@@ -231,6 +234,7 @@ class Facts(NamedTuple):
     link_up: bool = True
     command_fresh: bool = True
     telemetry_fresh: bool = True
+    tracker_fresh: bool = True      #: with pose_source tracker: a pose within tracker_timeout
     estimate_fault: bool = False
     land_shown: bool = False        #: the heartbeat shows the profile's LAND mode
     param_error: bool = False       #: the autopilot's parameters were refused
@@ -244,7 +248,7 @@ def due(state, facts):
     """
     Return the Event a tick raises in ``state`` (None: none), the watchdogs in order.
 
-    Driving: the link, then the command, the telemetry, the estimate.  Arming and
+    Driving: the link, then the command, the telemetry, the tracker, the estimate.  Arming and
     holding: the link; arming then the parameters and its time.  Landing: LAND shown,
     the link, its time.  Releasing: its time.  The path's mode and the heartbeat's
     events (armed, disarmed, the pilot's mode) are raised where they are seen (``core``).
@@ -257,6 +261,8 @@ def due(state, facts):
             return Event.COMMAND_STALE
         if not f.telemetry_fresh:
             return Event.TELEMETRY_STALE
+        if not f.tracker_fresh:
+            return Event.TRACKER_STALE
         if f.estimate_fault:
             return Event.ESTIMATE_FAULT
         return None

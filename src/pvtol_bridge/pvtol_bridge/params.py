@@ -27,6 +27,8 @@ Five groups:
 - ``HOVER_PARAMS``: the hover-thrust estimate (``hover``).
 - ``CROSS_AXIS_PARAMS``: the out-of-plane hold (``crossaxis``), outside the paper.
 - ``WIND_PARAMS``: the wind estimate (``wind``), outside the paper.
+- ``TRACKER_PARAMS``: the pose source: the autopilot's estimate, or a motion-capture
+  tracker's pose (``tracker``, ``room``, ``external_nav``; docs/indoors.md).
 
 Safety-relevant defaults: ``failsafe_action`` is ``land``.  When overrides stop,
 ArduPilot holds the last values for RC_OVERRIDE_TIME and then hands the channels back
@@ -50,6 +52,8 @@ AUTOPILOT_PARAMS = ('read', 'configured')
 PREFLIGHT_MODES = ('enforce', 'warn')
 SAFETY_PILOTS = ('absent', 'present')
 COMMAND_INTERFACES = ('rc_override', 'attitude_target')
+POSE_SOURCES = ('autopilot', 'tracker')
+TRACKER_PLANES = ('enable', 'room')
 
 
 def _centred(name, number, rcmap):
@@ -180,6 +184,46 @@ WIND_PARAMS = (
               '[m/s^2/sqrt(s)]', 0.005, 2.0),
 )
 
+TRACKER_PARAMS = (
+    ParamSpec('pose_source', 'autopilot',
+              "autopilot: fly on the autopilot's own position (LOCAL_POSITION_NED); tracker: "
+              'on a motion-capture pose (tracker_topic, room ENU), forwarded to the '
+              "autopilot's EKF as ODOMETRY (docs/indoors.md)", read_only=True,
+              choices=POSE_SOURCES),
+    ParamSpec('tracker_topic', 'tracker/pose',
+              'geometry_msgs/PoseStamped of the tracker in the room ENU frame (vrpn_mocap: '
+              '/vrpn_mocap/<body>/pose); remappable', read_only=True),
+    ParamSpec('tracker_timeout', 0.3,
+              'no tracker pose taken within this while driving: failsafe_action (below it '
+              'the vehicle flies on the last estimates) [s]', 0.02, 5.0),
+    ParamSpec('tracker_velocity_window', 0.1,
+              "the velocity is the slope of the tracker's position over this window [s]",
+              0.02, 1.0),
+    ParamSpec('tracker_forward_rate_hz', 50.0,
+              "the tracker's pose goes to the autopilot at most this often (ODOMETRY) [Hz]",
+              4.0, 250.0),
+    ParamSpec('tracker_plane', 'enable',
+              'enable: the flight plane through the pose at the first enable, along its '
+              'heading; room: through tracker_origin_* along tracker_yaw', read_only=True,
+              choices=TRACKER_PLANES),
+    ParamSpec('tracker_origin_x', 0.0, "tracker_plane room: the plane's origin, room x "
+              '(east) [m]', -1000.0, 1000.0, read_only=True),
+    ParamSpec('tracker_origin_y', 0.0, "tracker_plane room: the plane's origin, room y "
+              '(north) [m]', -1000.0, 1000.0, read_only=True),
+    ParamSpec('tracker_origin_z', 0.0, 'the height of z = 0 in the room (both planes; the '
+              "room's floor by default) [m]", -1000.0, 1000.0, read_only=True),
+    ParamSpec('tracker_yaw', 0.0, "tracker_plane room: the plane's +x, counterclockwise from "
+              "the room's x [rad]", -math.pi, math.pi, read_only=True),
+    ParamSpec('ekf_origin_latitude', 0.0,
+              'sent as the EKF origin (SET_GPS_GLOBAL_ORIGIN) until the autopilot has a '
+              "position: without a GPS ArduPilot's EKF has none; the lab's place gives the "
+              'compass its declination [deg]', -90.0, 90.0, read_only=True),
+    ParamSpec('ekf_origin_longitude', 0.0, 'the EKF origin: longitude [deg]', -180.0, 180.0,
+              read_only=True),
+    ParamSpec('ekf_origin_altitude', 0.0, 'the EKF origin: altitude (AMSL) [m]', -500.0,
+              9000.0, read_only=True),
+)
+
 BRIDGE_PARAMS = (
     ParamSpec('url', 'udpin:127.0.0.1:14550',
               'pymavlink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a '
@@ -255,4 +299,5 @@ BRIDGE_PARAMS = (
     ParamSpec('signing_key_env', '',
               'name of an environment variable holding the signing key; empty: off',
               read_only=True),
-) + RC_MAPPING_PARAMS + ATTITUDE_PARAMS + HOVER_PARAMS + CROSS_AXIS_PARAMS + WIND_PARAMS
+) + (RC_MAPPING_PARAMS + ATTITUDE_PARAMS + HOVER_PARAMS + CROSS_AXIS_PARAMS + WIND_PARAMS
+     + TRACKER_PARAMS)

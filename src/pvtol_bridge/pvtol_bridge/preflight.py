@@ -147,13 +147,13 @@ import textwrap
 from pvtol_bridge import autopilot
 from pvtol_bridge.attitude_target import guid_options_refusal, GUID_OPTIONS_THRUST
 from pvtol_bridge.modes import COPTER_MODES
+from pvtol_bridge.params import POSE_SOURCES
 from pvtol_bridge.rc_mapping import Channel, RcMapping
 
 BLOCK, WARN, OK = 'block', 'warn', 'ok'
 SEVERITIES = (BLOCK, WARN, OK)
 PILOTS = ('absent', 'present')
 INTERFACES = ('rc_override', 'manual_control', 'attitude_target')
-POSE_SOURCES = ('autopilot', 'tracker')
 PROFILES = ('ardupilot', 'px4')
 
 #: Parameters renamed by the firmware: the current name first, then the older one.

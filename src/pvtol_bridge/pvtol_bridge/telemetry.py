@@ -35,6 +35,15 @@ the vehicle takes to lean).
 Each sample is stamped with the time the autopilot took it (its ``time_boot_ms`` on
 the caller's clock, ``timesync.BootClock``).
 
+With a tracker (``tracking``, ``pose_source: tracker``): the position and velocity
+are the tracker's in its flight plane (``tracker``, ``on_tracker``), stamped when the
+tracker took them, and LOCAL_POSITION_NED is not used for the pose; the pitch is the
+tracker's, aligned with the autopilot's (``tracker_pitch``, MAVLink sign); the pitch
+rate stays the autopilot's gyro, as in the paper.  The tracker's plane is stored as a
+NED position about the held heading (north = x cos yaw0 - y sin yaw0, east = x sin
+yaw0 + y cos yaw0), so every view below reads the tracker's x and y through the same
+projection as the autopilot's position.
+
 ``velocity_window`` > 0: the horizontal velocity the bridge uses (the wind estimate,
 the out-of-plane hold, the drag compensation, the arrest) is the least-squares slope
 of the autopilot's own position over that many seconds, not the velocity it reports.
@@ -111,7 +120,9 @@ def plane_position(north, east, down, yaw0):
 class PlaneTelemetry:
     """The newest ATTITUDE and LOCAL_POSITION_NED, seen in the flight plane."""
 
-    def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0):
+    def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0, tracking=False):
+        self.tracking = tracking                 #: the pose is the tracker's (module doc)
+        self.tracker_pitch = None                #: the tracker's pitch [rad, MAVLink sign]
         self.trim = trim                         #: hover_pitch [rad, MAVLink sign]
         self.horizontal_drag = horizontal_drag   #: [1/s]; 0: no drag compensation
         self.velocity_window = velocity_window   #: [s]; 0: the autopilot's velocity
@@ -145,7 +156,7 @@ class PlaneTelemetry:
     def on_position(self, now, msg):
         """Take a LOCAL_POSITION_NED received at ``now``; return its PoseSample or None."""
         values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
-        if self.attitude is None or not all(map(math.isfinite, values)):
+        if self.tracking or self.attitude is None or not all(map(math.isfinite, values)):
             return None
         taken = self.boot_clock.stamp(now, msg.time_boot_ms)
         v_north, v_east = self._horizontal_velocity(taken, msg)
@@ -155,6 +166,23 @@ class PlaneTelemetry:
         vx, vz = plane_position(v_north, v_east, msg.vz, yaw0)
         return PoseSample(taken, x, z, self.plane_pitch(), vx, vz,
                           cross_plane(msg.x, msg.y, yaw0))
+
+    def on_tracker(self, now, pose, pitch):
+        """
+        Take an accepted ``tracker.TrackerPose`` received at ``now``; return its PoseSample.
+
+        ``pitch`` is the tracker's tilt as the autopilot would show it [rad, MAVLink];
+        None before the first ATTITUDE (the gyro's rate is the autopilot's).
+        """
+        if self.attitude is None:
+            return None
+        self.tracker_pitch = pitch
+        yaw0 = self.heading
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        self.position = Position(now, pose.x * c - pose.y * s, pose.x * s + pose.y * c,
+                                 -pose.z, pose.vx * c - pose.vy * s, pose.vx * s + pose.vy * c,
+                                 -pose.vz)
+        return PoseSample(pose.t, pose.x, pose.z, self.plane_pitch(), pose.vx, pose.vz, pose.y)
 
     def _horizontal_velocity(self, taken, msg):
         """Return (v_north, v_east): the autopilot's, or its position's slope (module doc)."""
@@ -188,14 +216,23 @@ class PlaneTelemetry:
         self.yaw0 = self.attitude.yaw
 
     def fresh(self, now, limit):
-        """Whether ATTITUDE and LOCAL_POSITION_NED are both younger than ``limit`` [s]."""
-        return (self.attitude is not None and self.position is not None
-                and now - self.attitude.t <= limit and now - self.position.t <= limit)
+        """
+        Whether ATTITUDE and LOCAL_POSITION_NED are both younger than ``limit`` [s].
+
+        With a tracker, ATTITUDE alone (the tracker's own age is ``tracker``'s to judge)
+        and a first tracker pose.
+        """
+        if self.attitude is None or self.position is None:
+            return False
+        return now - self.attitude.t <= limit and (self.tracking
+                                                   or now - self.position.t <= limit)
 
     def age(self, now):
-        """Return the age [s] of the older of the two, inf before both arrived."""
+        """Return the age [s] of the older of the two (ATTITUDE with a tracker), inf before."""
         if self.attitude is None or self.position is None:
             return math.inf
+        if self.tracking:
+            return now - self.attitude.t
         return now - min(self.attitude.t, self.position.t)
 
     # ---------------------------------------------------------------- views
@@ -252,7 +289,8 @@ class PlaneTelemetry:
 
     def tilt_along(self):
         """Return the thrust's tilt in the plane [rad, ROS]: pitch less trim, nose down +."""
-        return -(self.attitude.pitch - self.trim)
+        pitch = self.tracker_pitch if self.tracker_pitch is not None else self.attitude.pitch
+        return -(pitch - self.trim)
 
     def tilt_across(self, roll_trim):
         """Return the thrust's tilt across the plane [rad]: toward +y (right) positive."""

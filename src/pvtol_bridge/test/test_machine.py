@@ -66,6 +66,7 @@ EXPECTED = {   # (state, event): (next state(s), action)
     ('driving', 'disarm_requested'): (FAILSAFE_STATES, 'stop, disarm'),
     ('driving', 'command_stale'): (FAILSAFE_STATES, 'stop'),
     ('driving', 'telemetry_stale'): (FAILSAFE_STATES, 'stop'),
+    ('driving', 'tracker_stale'): (FAILSAFE_STATES, 'stop'),
     ('driving', 'estimate_fault'): (FAILSAFE_STATES, 'stop'),
     ('driving', 'mode_timeout'): (FAILSAFE_STATES, 'stop'),
     ('driving', 'link_lost'): (('releasing',), 'stop'),
@@ -94,7 +95,7 @@ class Rig:
         self.t = 0.0
         self.armed, self.mode = False, 0
         self.obey_arm, self.obey_land, self.obey_disarm = obey_arm, obey_land, obey_disarm
-        self.heartbeats = self.telemetry = self.commanding = True
+        self.heartbeats = self.telemetry = self.commanding = self.tracking = True
         self.down = 0.0
         self.log = []           #: (t, message) of everything the bridge sent
         self.link.inbox = [(heartbeat(), ('127.0.0.1', 5760))] + telemetry(0.0, stamped=True)
@@ -122,6 +123,9 @@ class Rig:
             inbox.insert(0, (heartbeat(armed=self.armed, mode=self.mode), None))
         self.link.inbox = inbox
         self.bridge.poll(self.t)
+        if self.tracking and self.bridge.tracker is not None:     # 2 ms old, level, at rest
+            self.bridge.set_tracker_pose(self.t, self.t - 0.002, (0.0, 0.0, -self.down),
+                                         (1.0, 0.0, 0.0, 0.0))
 
     def step(self, n=1):
         """Run ``n`` ticks; return the last Sent."""
@@ -284,6 +288,9 @@ def raise_event(rig, event):
     elif event == Event.TELEMETRY_STALE:
         rig.telemetry = False
         rig.until(lambda: b.state != State.DRIVING, 20)
+    elif event == Event.TRACKER_STALE:
+        rig.tracking = False
+        rig.until(lambda: b.state != State.DRIVING, 20)
     elif event == Event.ESTIMATE_FAULT:
         def runaway():
             rig.down -= 0.25                 # 5 m/s up, its velocity 0
@@ -326,6 +333,11 @@ def driving_targets(**kw):
     return rig
 
 
+def driving_tracked(**kw):
+    """Driving on a tracker's pose (``pose_source: tracker``)."""
+    return driving(pose_source='tracker', **kw)
+
+
 def params_never_read(**kw):
     rig = idle(autopilot_params='read', param_timeout=1.0, **kw)
     assert rig.call(rig.bridge.request_arm, True)[0]
@@ -341,6 +353,7 @@ SPECIAL = {(State.IDLE, Event.DISARM_REQUESTED): idle_armed,
            (State.IDLE, Event.ENABLE): idle_armed,
            (State.ARMING, Event.PARAMS_REFUSED): params_never_read,
            (State.DRIVING, Event.MODE_TIMEOUT): driving_targets,
+           (State.DRIVING, Event.TRACKER_STALE): driving_tracked,
            (State.RELEASING, Event.ARM_REQUESTED): releasing_disarmed}
 
 
@@ -537,6 +550,26 @@ def test_stale_commands_stop_at_command_timeout_and_link_loss_at_link_timeout():
     assert 1.0 < rig.bridge.transition.t - last <= 1.0 + DT + 1e-9
 
 
+def test_a_silent_tracker_lands_at_tracker_timeout_saying_why():
+    rig = driving_tracked(tracker_timeout=0.3)
+    taken = rig.t - 0.002               # the last pose the tracker took
+    raise_event(rig, Event.TRACKER_STALE)
+    tr = rig.bridge.transition
+    assert tr.event == Event.TRACKER_STALE and tr.after == State.LANDING
+    assert 0.3 < tr.t - taken <= 0.3 + DT + 1e-9
+    assert 'tracker pose stale' in tr.reason and 'tracker_timeout 0.3 s' in tr.reason
+    assert lands(rig.since(tr.t))[0] == pytest.approx(tr.t)
+
+
+def test_a_short_tracker_dropout_changes_nothing():
+    rig = driving_tracked(tracker_timeout=0.3)
+    rig.tracking = False
+    rig.step(5)                         # 0.25 s without a pose
+    rig.tracking = True
+    rig.step(20)
+    assert rig.bridge.state == State.DRIVING and rig.bridge.failsafe is None
+
+
 # ------------------------------------------------------------ the disarm bug and kin
 
 @pytest.mark.parametrize('how', ('requested', 'by the autopilot'))
@@ -623,6 +656,9 @@ def test_due_judges_the_watchdogs_in_order():
     assert machine.due(d, f(command_fresh=False, telemetry_fresh=False)) == Event.COMMAND_STALE
     assert machine.due(d, f(telemetry_fresh=False, estimate_fault=True)) \
         == Event.TELEMETRY_STALE
+    assert machine.due(d, f(telemetry_fresh=False, tracker_fresh=False)) \
+        == Event.TELEMETRY_STALE
+    assert machine.due(d, f(tracker_fresh=False, estimate_fault=True)) == Event.TRACKER_STALE
     assert machine.due(d, f(estimate_fault=True)) == Event.ESTIMATE_FAULT
     a = State.ARMING
     assert machine.due(a, f(link_up=False, param_error=True)) == Event.LINK_LOST

@@ -1,0 +1,212 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A motion-capture tracker's pose as the bridge's position, velocity and pitch.
+
+With ``pose_source: tracker`` the controller flies on an external tracker's pose, as
+the paper's did (a Polhemus measured x, z and the attitude): a motion-capture driver's
+``geometry_msgs/PoseStamped`` in the room's ENU frame (``room``).  ``TrackerInput``
+takes each sample with the time it was taken (the message's stamp, on the caller's
+clock) and:
+
+- refuses what cannot be a pose: a non-finite value, a quaternion not of unit length,
+  a stamp later than its arrival or older than the last one taken (each counted in
+  ``refused``, the last reason in ``refusal``);
+- refuses a pose that jumps (a marker swap, a second body taken for ours): one further
+  than ``jump_limit`` [m] from where the last accepted sample and its velocity put it,
+  the limit of the autopilot's own runaway check (``consistency``,
+  ``estimate_jump_limit``); the next sample is judged against the last accepted one,
+  so a pose that stays away is refused until ``timeout`` makes the tracker stale;
+- estimates the velocity as the least-squares slope of the position over
+  ``velocity_window`` seconds (a tracker measures no velocity; differencing 2 mm noise
+  at 100 Hz gives 0.3 m/s);
+- holds the flight plane (``room.Plane``): from parameters, or (``plane: enable``)
+  through the pose at the first enable, along its heading, z from the room's floor
+  plus ``origin_up``;
+- aligns the tracker's pitch with the autopilot's: the tracker's markers and the
+  autopilot's IMU need not agree about level, so while the bridge does not drive it
+  averages the difference of the two pitches (``offset``) and adds it, frozen while
+  it drives: the command paths' trim stays the autopilot's, and the pitch the
+  controller sees is the tracker's, free of the estimator's drift in flight (PX4
+  SIH's EKF2 let the hold wander 0.3-0.4 m, docs/px4.md).
+
+``fresh(now)``: a sample taken within ``timeout``.  Pure: time is an argument.
+"""
+
+from collections import deque
+import math
+from typing import NamedTuple
+
+from pvtol_bridge import room
+
+OFFSET_TIME = 2.0       #: [s] time constant of the pitch offset's average
+MAX_LATENCY = 1.0       #: [s] a sample older than this on arrival is refused
+
+
+class TrackerPose(NamedTuple):
+    """An accepted sample in the flight plane: when taken, position, velocity, tilt."""
+
+    t: float            #: when the tracker took it, on the caller's clock [s]
+    x: float            #: along the plane [m]
+    y: float            #: across it (right of +x) [m]
+    z: float            #: up from the plane's origin [m]
+    vx: float
+    vy: float
+    vz: float           #: [m/s]
+    tilt: float         #: the thrust's tilt toward +x [rad, ROS: nose down +]
+    position: tuple     #: room ENU [m]
+    q: tuple            #: ENU/FLU quaternion (w, x, y, z)
+    velocity: tuple     #: room ENU [m/s]
+
+
+class TrackerInput:
+    """The tracker's samples, checked, in the flight plane; see the module docstring."""
+
+    def __init__(self, timeout=0.3, jump_limit=1.0, velocity_window=0.1, plane=None,
+                 origin_up=0.0):
+        self.timeout = timeout
+        self.jump_limit = jump_limit
+        self.velocity_window = velocity_window
+        self.fixed_plane = plane             #: room.Plane from parameters, or None: at enable
+        self.origin_up = origin_up
+        self.plane = plane                   #: the plane in force (None until held)
+        self.last = None                     #: the last accepted TrackerPose
+        self.received = 0
+        self.refused = 0
+        self.refusal = ''                    #: why the last refused sample was refused
+        self.offset = None                   #: autopilot pitch less tracker pitch [rad]
+        self._track = deque()                #: (t, east, north, up) for the slope
+        self._held = False
+
+    def configure(self, timeout, jump_limit, velocity_window):
+        """Take new limits (a parameter change)."""
+        self.timeout, self.jump_limit = timeout, jump_limit
+        self.velocity_window = velocity_window
+
+    # ----------------------------------------------------------------- input
+
+    def on_pose(self, now, taken, position, q):
+        """
+        Take a pose taken at ``taken`` and received at ``now``; return a TrackerPose or None.
+
+        ``position`` (east, north, up) [m] and ``q`` (w, x, y, z) in the room's ENU/FLU.
+        """
+        self.received += 1
+        try:
+            values = tuple(float(v) for v in (taken, *position))
+            if len(position) != 3 or len(q) != 4:
+                raise ValueError('a position of 3 and a quaternion of 4 numbers')
+            q = room.normalized(tuple(float(c) for c in q))
+        except (TypeError, ValueError, OverflowError) as error:
+            return self._refuse(f'not a pose: {error}')
+        if not all(map(math.isfinite, values)):
+            return self._refuse(f'not finite: {values!r}')
+        taken, position = values[0], values[1:]
+        if taken > now + 1e-3:
+            return self._refuse(f'taken {taken - now:.3f} s after it arrived')
+        if now - taken > MAX_LATENCY:
+            return self._refuse(f'{now - taken:.2f} s old on arrival')
+        last = self.last
+        if last is not None and taken <= last.t:
+            return self._refuse('not newer than the last sample')
+        if last is not None and self.jump_limit > 0.0:
+            dt = taken - last.t
+            predicted = [p + v * dt for p, v in zip(last.position, last.velocity)]
+            miss = math.dist(predicted, position)
+            if miss > self.jump_limit:
+                return self._refuse(f'jumped {miss:.2f} m from where the last pose and its '
+                                    f'velocity put it ({dt:.2f} s before)')
+        velocity = self._velocity(taken, position)
+        plane = self.plane or room.plane_at(position, q, self.origin_up)
+        x, y, z = plane.coordinates(position)
+        vx, vy, vz = plane.velocity(velocity)
+        self.last = TrackerPose(taken, x, y, z, vx, vy, vz, plane.tilt(q), position, q, velocity)
+        return self.last
+
+    def _refuse(self, why):
+        self.refused += 1
+        self.refusal = why
+        return None
+
+    def _velocity(self, taken, position):
+        """Return the ENU velocity: the slope of the position over ``velocity_window``."""
+        track = self._track
+        if track and taken - track[-1][0] > max(0.5, 2.0 * self.velocity_window):
+            track.clear()                       # a long gap: start afresh
+        track.append((taken, *position))
+        while track[0][0] < taken - self.velocity_window:
+            track.popleft()
+        n = len(track)
+        if n < 2:
+            return (0.0, 0.0, 0.0) if self.last is None else self.last.velocity
+        mean_t = sum(s[0] for s in track) / n
+        var = sum((s[0] - mean_t) ** 2 for s in track)
+        if var <= 0.0:
+            return self.last.velocity if self.last else (0.0, 0.0, 0.0)
+        return tuple(sum((s[0] - mean_t) * (s[k] - sum(r[k] for r in track) / n)
+                         for s in track) / var for k in (1, 2, 3))
+
+    def align(self, dt, autopilot_pitch):
+        """
+        Average the autopilot's pitch [rad, MAVLink sign] less the tracker's (not driving).
+
+        Called at each ATTITUDE while the bridge does not drive, over ``dt`` [s] since the
+        last; the mean follows with the time constant OFFSET_TIME.
+        """
+        if self.last is None or not math.isfinite(autopilot_pitch):
+            return
+        difference = autopilot_pitch - self.pitch_nose()
+        if self.offset is None:
+            self.offset = difference
+        else:
+            self.offset += min(1.0, max(0.0, dt) / OFFSET_TIME) * (difference - self.offset)
+
+    def pitch_nose(self):
+        """Return the tracker's pitch along the vehicle's nose [rad, MAVLink: nose up +]."""
+        q = room.enu_flu_to_ned_frd(self.last.q)
+        return room.euler_ned(q)[1]
+
+    def pitch(self):
+        """Return the tracker's tilt in the plane as the autopilot would show it (MAVLink)."""
+        return -self.last.tilt + (self.offset or 0.0)
+
+    def hold_plane(self):
+        """Fix the plane through the present pose (``plane: enable``), once; return it."""
+        if self.plane is None and self.last is not None:
+            self.plane = room.plane_at(self.last.position, self.last.q, self.origin_up)
+        return self.plane
+
+    # ----------------------------------------------------------------- views
+
+    def fresh(self, now):
+        """Whether the last accepted sample was taken within ``timeout``."""
+        return self.last is not None and now - self.last.t <= self.timeout
+
+    def age(self, now):
+        """Return the age [s] of the last accepted sample (inf before any)."""
+        return math.inf if self.last is None else now - self.last.t
+
+    def status(self, now):
+        """Return the tracker's part of /diagnostics."""
+        plane = self.plane
+        return {
+            'tracker_age': self.age(now),
+            'tracker_received': self.received,
+            'tracker_refused': self.refused,
+            'tracker_refusal': self.refusal,
+            'tracker_pitch_offset': self.offset if self.offset is not None else math.nan,
+            'tracker_plane': (f'origin ({plane.east:.3f}, {plane.north:.3f}, {plane.up:.3f}) m, '
+                              f'yaw {math.degrees(plane.yaw):.1f} deg') if plane else 'at enable',
+        }

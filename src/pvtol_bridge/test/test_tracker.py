@@ -1,0 +1,219 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""The room's frames, the tracker's input and its forwarding to the autopilot."""
+
+import math
+from pathlib import Path
+import random
+import sys
+
+from pvtol_bridge import external_nav, room
+from pvtol_bridge.sender import mavlink, Sender
+from pvtol_bridge.tracker import TrackerInput
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bridge_fakes import FakeLink  # noqa: E402, I100
+
+LEVEL = (1.0, 0.0, 0.0, 0.0)
+
+
+def yaw_q(yaw):
+    """ENU/FLU quaternion of a level vehicle heading ``yaw`` (counterclockwise from x)."""
+    return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+
+
+def pitch_q(pitch):
+    """ENU/FLU quaternion pitched ``pitch`` about +y (left): nose down for pitch > 0."""
+    return (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)
+
+
+# ------------------------------------------------------------ worked examples of frames
+
+@pytest.mark.parametrize('enu, ned', [((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),     # east
+                                      ((0.0, 2.0, 0.0), (2.0, 0.0, 0.0)),     # north
+                                      ((0.0, 0.0, 3.0), (0.0, 0.0, -3.0)),    # up
+                                      ((1.0, 2.0, 3.0), (2.0, 1.0, -3.0))])
+def test_enu_positions_are_ned_swapped_and_down(enu, ned):
+    assert room.enu_to_ned(enu) == ned
+    assert room.ned_to_enu(ned) == enu
+
+
+@pytest.mark.parametrize('q_enu, euler_deg', [
+    (LEVEL, (0.0, 0.0, 90.0)),                      # nose east: NED yaw 90
+    (yaw_q(math.pi / 2), (0.0, 0.0, 0.0)),          # nose north: NED yaw 0
+    (yaw_q(math.pi), (0.0, 0.0, -90.0)),            # nose west: NED yaw -90 (270)
+    (pitch_q(math.radians(10)), (0.0, -10.0, 90.0)),   # FLU nose down = FRD pitch -10
+])
+def test_enu_flu_quaternions_become_mavlinks_ned_frd_angles(q_enu, euler_deg):
+    q = room.enu_flu_to_ned_frd(q_enu)
+    assert [math.degrees(a) for a in room.euler_ned(q)] == pytest.approx(euler_deg, abs=1e-9)
+    back, q_enu = room.ned_frd_to_enu_flu(q), room.normalized(q_enu)
+    assert abs(sum(a * b for a, b in zip(back, q_enu))) == pytest.approx(1.0)   # q or -q
+
+
+def test_a_roll_keeps_its_sign():
+    # FLU roll about +x by +15 deg lifts y (left) toward z: the right side down, FRD +15
+    a = math.radians(15.0)
+    q = room.enu_flu_to_ned_frd((math.cos(a / 2), math.sin(a / 2), 0.0, 0.0))
+    assert math.degrees(room.euler_ned(q)[0]) == pytest.approx(15.0)
+
+
+def test_the_plane_along_across_and_tilt():
+    plane = room.Plane(1.0, 2.0, 0.5, math.pi / 2)      # +x is the room's north
+    x, y, z = plane.coordinates((1.5, 5.0, 2.0))
+    assert (x, y, z) == pytest.approx((3.0, 0.5, 1.5))   # 3 north, 0.5 east (right)
+    assert plane.velocity((0.0, 1.0, -0.2)) == pytest.approx((1.0, 0.0, -0.2))
+    # nose north, pitched 8 deg nose down: the thrust leans toward +x
+    q = room.multiply(yaw_q(math.pi / 2), pitch_q(math.radians(8.0)))
+    assert math.degrees(plane.tilt(q)) == pytest.approx(8.0)
+    assert math.degrees(room.Plane(yaw=0.0).tilt(q)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_quaternions_that_are_not_rotations_are_refused():
+    for q in ((0.0, 0.0, 0.0, 0.0), (2.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0)):
+        with pytest.raises(ValueError):
+            room.normalized(q)
+
+
+# ------------------------------------------------------------------ the tracker input
+
+def fed(tracker, samples, rate=100.0, noise=0.0, seed=1):
+    """Feed ``samples(t) -> (position, q)`` at ``rate`` for 1 s; return the last pose."""
+    rnd = random.Random(seed)
+    pose = None
+    for i in range(int(rate)):
+        t = i / rate
+        position, q = samples(t)
+        position = tuple(p + rnd.gauss(0.0, noise) for p in position)
+        pose = tracker.on_pose(t + 0.015, t, position, q) or pose
+    return pose
+
+
+def test_the_velocity_is_the_slope_of_noisy_positions():
+    tracker = TrackerInput(velocity_window=0.1, plane=room.Plane())
+    pose = fed(tracker, lambda t: ((0.5 * t, -0.2 * t, 1.0 + 0.3 * t), LEVEL), noise=0.002)
+    assert pose.velocity == pytest.approx((0.5, -0.2, 0.3), abs=0.06)
+    assert (pose.x, pose.z) == pytest.approx((0.5 * 0.99, 1.0 + 0.3 * 0.99), abs=0.01)
+    assert tracker.refused == 0 and tracker.fresh(1.0) and not tracker.fresh(1.3)
+
+
+def test_a_jump_is_refused_and_a_pose_that_stays_away_goes_stale():
+    tracker = TrackerInput(timeout=0.3, jump_limit=1.0, plane=room.Plane())
+    fed(tracker, lambda t: ((0.0, 0.0, 1.0), LEVEL))
+    assert tracker.on_pose(1.0, 1.0, (1.2, 0.0, 1.0), LEVEL) is None    # a marker swap
+    assert 'jumped 1.20 m' in tracker.refusal
+    for i in range(1, 40):                      # the swapped body stays: still refused
+        assert tracker.on_pose(1.0 + i / 100, 1.0 + i / 100, (1.2, 0.0, 1.0), LEVEL) is None
+    assert not tracker.fresh(1.39)
+    assert tracker.on_pose(1.4, 1.4, (0.05, 0.0, 1.0), LEVEL) is not None   # ours again
+
+
+@pytest.mark.parametrize('position, q, words', [
+    ((math.nan, 0.0, 0.0), LEVEL, 'not finite'),
+    ((0.0, math.inf, 0.0), LEVEL, 'not finite'),
+    ((0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0), 'not a pose'),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 'not a pose'),
+    ((0.0, 0.0), LEVEL, 'not a pose'),
+])
+def test_what_cannot_be_a_pose_is_refused(position, q, words):
+    tracker = TrackerInput()
+    assert tracker.on_pose(1.0, 0.99, position, q) is None
+    assert words in tracker.refusal and tracker.last is None
+
+
+def test_stamps_from_the_future_or_out_of_order_are_refused():
+    tracker = TrackerInput()
+    assert tracker.on_pose(1.0, 1.1, (0.0, 0.0, 0.0), LEVEL) is None
+    assert 'after it arrived' in tracker.refusal
+    assert tracker.on_pose(1.0, 0.9, (0.0, 0.0, 0.0), LEVEL) is not None
+    assert tracker.on_pose(1.01, 0.9, (0.0, 0.0, 0.0), LEVEL) is None
+    assert tracker.on_pose(3.0, 1.5, (0.0, 0.0, 0.0), LEVEL) is None   # 1.5 s late
+    assert tracker.refused == 3
+
+
+def test_the_plane_at_enable_runs_along_the_heading_through_the_pose():
+    tracker = TrackerInput(origin_up=0.1, jump_limit=0.0)
+    q = yaw_q(math.radians(30.0))
+    tracker.on_pose(1.0, 0.99, (2.0, 3.0, 0.1), q)
+    plane = tracker.hold_plane()
+    assert (plane.east, plane.north, plane.up) == (2.0, 3.0, 0.1)
+    assert math.degrees(plane.yaw) == pytest.approx(30.0)
+    pose = tracker.on_pose(1.01, 1.0, (2.0 + math.cos(math.radians(30.0)),
+                                       3.0 + math.sin(math.radians(30.0)), 1.6), q)
+    assert (pose.x, pose.y, pose.z) == pytest.approx((1.0, 0.0, 1.5))
+    assert tracker.hold_plane() is plane            # held: a later enable keeps it
+
+
+def test_the_pitch_is_aligned_with_the_autopilots_before_enable():
+    tracker = TrackerInput(plane=room.Plane())
+    q = pitch_q(math.radians(2.0))             # markers 2 deg nose down of the IMU's level
+    tracker.on_pose(1.0, 0.99, (0.0, 0.0, 0.0), q)
+    for _ in range(200):                        # the autopilot says level: 10 s at 20 Hz
+        tracker.align(0.05, 0.0)
+    assert math.degrees(tracker.offset) == pytest.approx(2.0, abs=1e-6)
+    assert tracker.pitch() == pytest.approx(0.0, abs=1e-6)      # as the autopilot shows it
+
+
+# ------------------------------------------------------------- into the autopilot
+
+def test_odometry_is_ned_frd_with_the_body_velocity():
+    tracker = TrackerInput(plane=room.Plane())
+    q = yaw_q(math.pi / 2)                      # nose north
+    for i in range(11):                          # moving north at 1 m/s, 2 m up
+        pose = tracker.on_pose(i / 100 + 0.01, i / 100, (3.0, i / 100, 2.0), q)
+    msg = external_nav.odometry(pose, 1.5e6)
+    assert (msg.frame_id, msg.child_frame_id) == (mavlink.MAV_FRAME_LOCAL_FRD,
+                                                  mavlink.MAV_FRAME_BODY_FRD)
+    assert (msg.x, msg.y, msg.z) == pytest.approx((0.1, 3.0, -2.0))
+    assert room.euler_ned(msg.q) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    assert (msg.vx, msg.vy, msg.vz) == pytest.approx((1.0, 0.0, 0.0), abs=1e-9)   # forward
+    assert msg.time_usec == 1500000
+    assert all(math.isnan(c) for c in msg.pose_covariance)
+
+
+def test_a_non_finite_pose_never_reaches_the_autopilot():
+    tracker = TrackerInput(plane=room.Plane())
+    pose = tracker.on_pose(1.0, 0.99, (0.0, 0.0, 0.0), LEVEL)
+    with pytest.raises(ValueError):
+        external_nav.odometry(pose._replace(position=(math.nan, 0.0, 0.0)), 0)
+
+
+def test_forwarding_is_bounded_to_its_rate_and_the_newest_goes():
+    link = FakeLink()
+    sender = Sender(link, 'ardupilot')
+    sender.target = (1, 1)
+    nav = external_nav.ExternalNav(sender, rate_hz=50.0)
+    tracker = TrackerInput(plane=room.Plane())
+    for i in range(240):                        # 1 s of a 240 Hz tracker
+        t = i / 240
+        nav.offer(t + 0.004, tracker.on_pose(t + 0.004, t, (0.001 * i, 0.0, 0.0), LEVEL))
+    odometry = [m for m in link.sent if m.get_type() == 'ODOMETRY']
+    assert 49 <= len(odometry) <= 51
+    assert odometry[-1].y == pytest.approx(0.001 * 239, abs=0.005)
+
+
+def test_the_origin_goes_once_a_second_until_a_position_streams():
+    link = FakeLink()
+    sender = Sender(link, 'ardupilot')
+    sender.target = (1, 1)
+    nav = external_nav.ExternalNav(sender, origin=(-35.363261, 149.165230, 584.0))
+    for i in range(60):                         # 3 s at 20 Hz, a position after 2 s
+        nav.tick(i / 20, position_streams=i >= 40)
+    origins = [m for m in link.sent if m.get_type() == 'SET_GPS_GLOBAL_ORIGIN']
+    assert len(origins) == 2
+    assert (origins[0].latitude, origins[0].longitude, origins[0].altitude) == \
+        (-353632610, 1491652300, 584000)

@@ -29,8 +29,9 @@ bridge's clock: ArduPilot estimates the offset to its own and adds VISO_DELAY_MS
 without TIMESYNC stamps it on arrival and subtracts EKF2_EV_DELAY.
 
 Forwarding is bounded to ``rate_hz`` (ArduPilot wants at least 4 Hz; a 240 Hz tracker
-would fill a telemetry radio): a pose waits until ``1 / rate_hz`` after the last one
-sent, and the newest one goes.
+would fill a telemetry radio): a pose waits for its slot on a grid of ``1 / rate_hz``
+(so a 240 Hz tracker forwarded at 50 Hz sends 50 a second, not 48), and the newest one
+goes.
 
 Without a GPS, ArduPilot's EKF estimates no position until it has an origin
 (SET_GPS_GLOBAL_ORIGIN; the autotest sends it too): ``ExternalNav`` sends the
@@ -79,6 +80,7 @@ class ExternalNav:
         self.origin = origin            #: (latitude, longitude [deg], altitude [m])
         self.sent = 0
         self.last_sent = None           #: when the last ODOMETRY went
+        self._slot = None               #: when the next may go
         self._pending = None
         self._origin_sent = None
         self.origin_sends = 0
@@ -93,11 +95,13 @@ class ExternalNav:
         pose = self._pending
         if pose is None or self.sender.target is None:
             return
-        if self.last_sent is not None and now - self.last_sent < 1.0 / self.rate_hz - 1e-9:
+        if self._slot is not None and now < self._slot - 1e-9:
             return
         self.sender.send(odometry(pose, max(0.0, pose.t) * 1e6))
         self._pending = None
         self.last_sent = now
+        self._slot = now if self._slot is None else max(self._slot, now - 0.5 / self.rate_hz)
+        self._slot += 1.0 / self.rate_hz
         self.sent += 1
 
     def tick(self, now, position_streams):

@@ -208,7 +208,7 @@ class Bridge:
                 if v['tracker_plane'] == 'room' else None
             self.tracker = TrackerInput(config.tracker_timeout, config.estimate_jump_limit,
                                         v['tracker_velocity_window'], plane,
-                                        v['tracker_origin_z'])
+                                        v['tracker_origin_z'], v['tracker_cross_window'])
             self.adapter.telemetry.tracking = True
         self._aligned_at = None         #: the last ATTITUDE the tracker's pitch was aligned by
         #: the position against its velocity: a watchdog (``consistency``)
@@ -376,7 +376,8 @@ class Bridge:
         self.estimate.limit = config.estimate_jump_limit
         if self.tracker is not None:
             self.tracker.configure(config.tracker_timeout, config.estimate_jump_limit,
-                                   merged['tracker_velocity_window'])
+                                   merged['tracker_velocity_window'],
+                                   merged['tracker_cross_window'])
         self.external_nav.rate_hz = merged['tracker_forward_rate_hz']
         # failsafe_action and angle_max are rules of the check: judge them anew
         self._preflight_options = preflight.Options.from_values(
@@ -420,7 +421,7 @@ class Bridge:
         if pose is None:
             return None
         self.external_nav.offer(now, pose)
-        sample = self.adapter.telemetry.on_tracker(now, pose, self.tracker.pitch())
+        sample = self.adapter.telemetry.on_tracker(now, pose)
         if sample is not None and self.state == State.DRIVING:
             self.adapter.measure(now, sample)
         return sample
@@ -502,13 +503,11 @@ class Bridge:
         return None
 
     def _align_tracker(self, now, pitch):
-        """Align the tracker's pitch with the autopilot's while not driving (``tracker``)."""
+        """Correct the autopilot's pitch by the tracker's (``tracker``: a complementary filter)."""
         last, self._aligned_at = self._aligned_at, now
-        if self.state not in (State.DRIVING, State.LANDING) and last is not None \
-                and self.tracker.fresh(now):
-            self.tracker.align(now - last, pitch)
-            if self.adapter.telemetry.tracker_pitch is not None:
-                self.adapter.telemetry.tracker_pitch = self.tracker.pitch()
+        if last is not None and self.tracker.fresh(now):
+            self.adapter.telemetry.pitch_correction = self.tracker.compare(
+                now - last, pitch, self.state in (State.DRIVING, State.LANDING))
 
     def _heartbeat(self, msg, now):
         self.last_heartbeat_rx = now

@@ -81,6 +81,9 @@ class Flight:
         self.controller = controller
         self.clock = clock
         self.exchange_extra = exchange      #: called with ``now`` before each read
+        #: with a tracker: called with ``now``, returns the poses delivered by then,
+        #: [(taken, ENU position, ENU/FLU quaternion)] (``Bridge.set_tracker_pose``)
+        self.tracker = None
         self.pose = None
         self.imu = None
         self.out = None                     #: the controller's last ControlOutput
@@ -95,6 +98,11 @@ class Flight:
                 self.imu = sample
             else:
                 self.pose = sample
+        if self.tracker is not None:
+            for taken, position, q in self.tracker(now):
+                sample = self.bridge.set_tracker_pose(now, taken, position, q)
+                if sample is not None:
+                    self.pose = sample
 
     def handshake(self, what, done, timeout):
         """Tick the bridge until ``done(t)``; HandshakeError after ``timeout`` s."""
@@ -120,7 +128,9 @@ class Flight:
         """Wait for heartbeat, telemetry, parameters and (if given) the flight mode."""
         bridge = self.bridge
         self.handshake('vehicle heartbeat', bridge.link_up, timeout)
-        self.handshake('telemetry (ATTITUDE and LOCAL_POSITION_NED)',
+        position = ('the tracker pose' if bridge.tracker is not None
+                    else 'LOCAL_POSITION_NED')
+        self.handshake(f'telemetry (ATTITUDE and {position})',
                        lambda t: self.pose is not None and self.imu is not None
                        and bridge.telemetry_fresh(t), timeout)
         self.handshake('autopilot parameters (and the preflight check)',

@@ -196,9 +196,12 @@ TRACKER_PARAMS = (
     ParamSpec('tracker_timeout', 0.3,
               'no tracker pose taken within this while driving: failsafe_action (below it '
               'the vehicle flies on the last estimates) [s]', 0.02, 5.0),
-    ParamSpec('tracker_velocity_window', 0.1,
-              "the velocity is the slope of the tracker's position over this window [s]",
-              0.02, 1.0),
+    ParamSpec('tracker_velocity_window', 0.5,
+              "the velocity along the plane and up is the slope of the tracker's position "
+              'over this window (the hover and wind estimates) [s]', 0.02, 2.0),
+    ParamSpec('tracker_cross_window', 0.2,
+              'the same across the plane (the out-of-plane hold damps with it: 0.5 s lags '
+              'too much) [s]', 0.02, 2.0),
     ParamSpec('tracker_forward_rate_hz', 50.0,
               "the tracker's pose goes to the autopilot at most this often (ODOMETRY) [Hz]",
               4.0, 250.0),

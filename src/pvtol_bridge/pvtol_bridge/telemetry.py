@@ -37,9 +37,10 @@ the caller's clock, ``timesync.BootClock``).
 
 With a tracker (``tracking``, ``pose_source: tracker``): the position and velocity
 are the tracker's in its flight plane (``tracker``, ``on_tracker``), stamped when the
-tracker took them, and LOCAL_POSITION_NED is not used for the pose; the pitch is the
-tracker's, aligned with the autopilot's (``tracker_pitch``, MAVLink sign); the pitch
-rate stays the autopilot's gyro, as in the paper.  The tracker's plane is stored as a
+tracker took them, and LOCAL_POSITION_NED is not used for the pose; the autopilot's
+pitch is corrected by the tracker's (``pitch_correction`` [rad, MAVLink sign], taken
+off: ``tracker.TrackerInput.correction``); the pitch rate stays the autopilot's gyro,
+as in the paper.  The tracker's plane is stored as a
 NED position about the held heading (north = x cos yaw0 - y sin yaw0, east = x sin
 yaw0 + y cos yaw0), so every view below reads the tracker's x and y through the same
 projection as the autopilot's position.
@@ -122,7 +123,7 @@ class PlaneTelemetry:
 
     def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0, tracking=False):
         self.tracking = tracking                 #: the pose is the tracker's (module doc)
-        self.tracker_pitch = None                #: the tracker's pitch [rad, MAVLink sign]
+        self.pitch_correction = 0.0              #: taken off the pitch (tracker) [rad]
         self.trim = trim                         #: hover_pitch [rad, MAVLink sign]
         self.horizontal_drag = horizontal_drag   #: [1/s]; 0: no drag compensation
         self.velocity_window = velocity_window   #: [s]; 0: the autopilot's velocity
@@ -167,16 +168,14 @@ class PlaneTelemetry:
         return PoseSample(taken, x, z, self.plane_pitch(), vx, vz,
                           cross_plane(msg.x, msg.y, yaw0))
 
-    def on_tracker(self, now, pose, pitch):
+    def on_tracker(self, now, pose):
         """
         Take an accepted ``tracker.TrackerPose`` received at ``now``; return its PoseSample.
 
-        ``pitch`` is the tracker's tilt as the autopilot would show it [rad, MAVLink];
-        None before the first ATTITUDE (the gyro's rate is the autopilot's).
+        None before the first ATTITUDE (the pitch and its rate are the autopilot's).
         """
         if self.attitude is None:
             return None
-        self.tracker_pitch = pitch
         yaw0 = self.heading
         c, s = math.cos(yaw0), math.sin(yaw0)
         self.position = Position(now, pose.x * c - pose.y * s, pose.x * s + pose.y * c,
@@ -289,8 +288,7 @@ class PlaneTelemetry:
 
     def tilt_along(self):
         """Return the thrust's tilt in the plane [rad, ROS]: pitch less trim, nose down +."""
-        pitch = self.tracker_pitch if self.tracker_pitch is not None else self.attitude.pitch
-        return -(pitch - self.trim)
+        return -(self.attitude.pitch - self.pitch_correction - self.trim)
 
     def tilt_across(self, roll_trim):
         """Return the thrust's tilt across the plane [rad]: toward +y (right) positive."""

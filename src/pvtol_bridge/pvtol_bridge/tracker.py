@@ -31,16 +31,24 @@ clock) and:
   so a pose that stays away is refused until ``timeout`` makes the tracker stale;
 - estimates the velocity as the least-squares slope of the position over
   ``velocity_window`` seconds (a tracker measures no velocity; differencing 2 mm noise
-  at 100 Hz gives 0.3 m/s);
+  at 100 Hz gives 0.3 m/s), across the plane over the shorter ``cross_window``: the
+  slope lags by half its window, which the slow hover and wind estimates take (the
+  vehicle simulator with 2 mm noise: x held within 5 mm with 0.5 s, 20 mm with 0.2 s)
+  and the out-of-plane hold's damping does not (0.5 s: it swung 0.3 m; 0.2 s: 7 mm);
 - holds the flight plane (``room.Plane``): from parameters, or (``plane: enable``)
   through the pose at the first enable, along its heading, z from the room's floor
   plus ``origin_up``;
-- aligns the tracker's pitch with the autopilot's: the tracker's markers and the
-  autopilot's IMU need not agree about level, so while the bridge does not drive it
-  averages the difference of the two pitches (``offset``) and adds it, frozen while
-  it drives: the command paths' trim stays the autopilot's, and the pitch the
-  controller sees is the tracker's, free of the estimator's drift in flight (PX4
-  SIH's EKF2 let the hold wander 0.3-0.4 m, docs/px4.md).
+- corrects the autopilot's pitch by the tracker's (``correction``): a complementary
+  filter.  The difference of the two pitches, low-passed with OFFSET_TIME
+  (``difference``), is the autopilot's error at low frequency; at high frequency the
+  autopilot's pitch (its gyro's) is kept, since a tracker's attitude is noisy (a mocap
+  body's angle noise is its marker noise over their spacing).  The tracker's markers
+  and the autopilot's IMU need not agree about level: what the difference is while
+  the bridge does not drive (``bias``, frozen at enable) is their disagreement, not an
+  error, and the calibrated trim stays the autopilot's.  So in flight the pitch the
+  controller sees is the autopilot's less the drift of its error since enable: the
+  tracker's at low frequency (PX4 SIH's EKF2 pitch wandered 0.5-0.8 degrees over 8-11
+  s, and its hold by 0.3-0.4 m, docs/px4.md).
 
 ``fresh(now)``: a sample taken within ``timeout``.  Pure: time is an argument.
 """
@@ -74,11 +82,12 @@ class TrackerPose(NamedTuple):
 class TrackerInput:
     """The tracker's samples, checked, in the flight plane; see the module docstring."""
 
-    def __init__(self, timeout=0.3, jump_limit=1.0, velocity_window=0.1, plane=None,
-                 origin_up=0.0):
+    def __init__(self, timeout=0.3, jump_limit=1.0, velocity_window=0.5, plane=None,
+                 origin_up=0.0, cross_window=0.2):
         self.timeout = timeout
         self.jump_limit = jump_limit
         self.velocity_window = velocity_window
+        self.cross_window = cross_window
         self.fixed_plane = plane             #: room.Plane from parameters, or None: at enable
         self.origin_up = origin_up
         self.plane = plane                   #: the plane in force (None until held)
@@ -86,14 +95,15 @@ class TrackerInput:
         self.received = 0
         self.refused = 0
         self.refusal = ''                    #: why the last refused sample was refused
-        self.offset = None                   #: autopilot pitch less tracker pitch [rad]
+        self.difference = None               #: autopilot pitch less tracker's, low-passed
+        self.bias = None                     #: ``difference`` at enable [rad]
         self._track = deque()                #: (t, east, north, up) for the slope
         self._held = False
 
-    def configure(self, timeout, jump_limit, velocity_window):
+    def configure(self, timeout, jump_limit, velocity_window, cross_window):
         """Take new limits (a parameter change)."""
         self.timeout, self.jump_limit = timeout, jump_limit
-        self.velocity_window = velocity_window
+        self.velocity_window, self.cross_window = velocity_window, cross_window
 
     # ----------------------------------------------------------------- input
 
@@ -128,10 +138,11 @@ class TrackerInput:
             if miss > self.jump_limit:
                 return self._refuse(f'jumped {miss:.2f} m from where the last pose and its '
                                     f'velocity put it ({dt:.2f} s before)')
-        velocity = self._velocity(taken, position)
+        velocity, quick = self._velocity(taken, position)
         plane = self.plane or room.plane_at(position, q, self.origin_up)
         x, y, z = plane.coordinates(position)
-        vx, vy, vz = plane.velocity(velocity)
+        vx, _, vz = plane.velocity(velocity)
+        vy = plane.velocity(quick)[1]
         self.last = TrackerPose(taken, x, y, z, vx, vy, vz, plane.tilt(q), position, q, velocity)
         return self.last
 
@@ -141,46 +152,58 @@ class TrackerInput:
         return None
 
     def _velocity(self, taken, position):
-        """Return the ENU velocity: the slope of the position over ``velocity_window``."""
+        """Return the ENU velocities over ``velocity_window`` and ``cross_window``."""
         track = self._track
-        if track and taken - track[-1][0] > max(0.5, 2.0 * self.velocity_window):
+        longest = max(self.velocity_window, self.cross_window)
+        if track and taken - track[-1][0] > max(0.5, 2.0 * longest):
             track.clear()                       # a long gap: start afresh
         track.append((taken, *position))
-        while track[0][0] < taken - self.velocity_window:
+        while track[0][0] < taken - longest:
             track.popleft()
+        return (self._slope([s for s in track if s[0] >= taken - self.velocity_window]),
+                self._slope([s for s in track if s[0] >= taken - self.cross_window]))
+
+    def _slope(self, track):
+        """Return the least-squares slope (east, north, up) of ``track``, 0 if too short."""
         n = len(track)
         if n < 2:
-            return (0.0, 0.0, 0.0) if self.last is None else self.last.velocity
+            return (0.0, 0.0, 0.0)
         mean_t = sum(s[0] for s in track) / n
         var = sum((s[0] - mean_t) ** 2 for s in track)
         if var <= 0.0:
-            return self.last.velocity if self.last else (0.0, 0.0, 0.0)
+            return (0.0, 0.0, 0.0)
         return tuple(sum((s[0] - mean_t) * (s[k] - sum(r[k] for r in track) / n)
                          for s in track) / var for k in (1, 2, 3))
 
-    def align(self, dt, autopilot_pitch):
+    def compare(self, dt, autopilot_pitch, driving):
         """
-        Average the autopilot's pitch [rad, MAVLink sign] less the tracker's (not driving).
+        Take an ATTITUDE's pitch [rad, MAVLink sign], ``dt`` [s] after the last; see above.
 
-        Called at each ATTITUDE while the bridge does not drive, over ``dt`` [s] since the
-        last; the mean follows with the time constant OFFSET_TIME.
+        Return the correction to take off the autopilot's pitch [rad].  ``driving``:
+        the bias is frozen.
         """
-        if self.last is None or not math.isfinite(autopilot_pitch):
-            return
-        difference = autopilot_pitch - self.pitch_nose()
-        if self.offset is None:
-            self.offset = difference
-        else:
-            self.offset += min(1.0, max(0.0, dt) / OFFSET_TIME) * (difference - self.offset)
+        if self.last is not None and math.isfinite(autopilot_pitch):
+            difference = autopilot_pitch - self.pitch_nose()
+            if self.difference is None:
+                self.difference = difference
+            else:
+                k = min(1.0, max(0.0, dt) / OFFSET_TIME)
+                self.difference += k * (difference - self.difference)
+            if not driving or self.bias is None:
+                self.bias = self.difference
+        return self.correction
+
+    @property
+    def correction(self):
+        """Return the drift of the autopilot's pitch error since enable [rad]."""
+        if self.difference is None:
+            return 0.0
+        return self.difference - self.bias
 
     def pitch_nose(self):
         """Return the tracker's pitch along the vehicle's nose [rad, MAVLink: nose up +]."""
         q = room.enu_flu_to_ned_frd(self.last.q)
         return room.euler_ned(q)[1]
-
-    def pitch(self):
-        """Return the tracker's tilt in the plane as the autopilot would show it (MAVLink)."""
-        return -self.last.tilt + (self.offset or 0.0)
 
     def hold_plane(self):
         """Fix the plane through the present pose (``plane: enable``), once; return it."""
@@ -206,7 +229,8 @@ class TrackerInput:
             'tracker_received': self.received,
             'tracker_refused': self.refused,
             'tracker_refusal': self.refusal,
-            'tracker_pitch_offset': self.offset if self.offset is not None else math.nan,
+            'tracker_pitch_bias': self.bias if self.bias is not None else math.nan,
+            'tracker_pitch_correction': self.correction,
             'tracker_plane': (f'origin ({plane.east:.3f}, {plane.north:.3f}, {plane.up:.3f}) m, '
                               f'yaw {math.degrees(plane.yaw):.1f} deg') if plane else 'at enable',
         }

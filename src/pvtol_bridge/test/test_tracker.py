@@ -104,9 +104,10 @@ def fed(tracker, samples, rate=100.0, noise=0.0, seed=1):
 
 
 def test_the_velocity_is_the_slope_of_noisy_positions():
-    tracker = TrackerInput(velocity_window=0.1, plane=room.Plane())
+    tracker = TrackerInput(velocity_window=0.5, cross_window=0.2, plane=room.Plane())
     pose = fed(tracker, lambda t: ((0.5 * t, -0.2 * t, 1.0 + 0.3 * t), LEVEL), noise=0.002)
-    assert pose.velocity == pytest.approx((0.5, -0.2, 0.3), abs=0.06)
+    assert pose.velocity == pytest.approx((0.5, -0.2, 0.3), abs=0.01)
+    assert pose.vy == pytest.approx(0.2, abs=0.02)      # across: north is to the left
     assert (pose.x, pose.z) == pytest.approx((0.5 * 0.99, 1.0 + 0.3 * 0.99), abs=0.01)
     assert tracker.refused == 0 and tracker.fresh(1.0) and not tracker.fresh(1.3)
 
@@ -158,14 +159,18 @@ def test_the_plane_at_enable_runs_along_the_heading_through_the_pose():
     assert tracker.hold_plane() is plane            # held: a later enable keeps it
 
 
-def test_the_pitch_is_aligned_with_the_autopilots_before_enable():
+def test_the_autopilots_pitch_drift_in_flight_is_corrected_by_the_trackers():
     tracker = TrackerInput(plane=room.Plane())
     q = pitch_q(math.radians(2.0))             # markers 2 deg nose down of the IMU's level
     tracker.on_pose(1.0, 0.99, (0.0, 0.0, 0.0), q)
-    for _ in range(200):                        # the autopilot says level: 10 s at 20 Hz
-        tracker.align(0.05, 0.0)
-    assert math.degrees(tracker.offset) == pytest.approx(2.0, abs=1e-6)
-    assert tracker.pitch() == pytest.approx(0.0, abs=1e-6)      # as the autopilot shows it
+    for _ in range(100):                        # not driving, the autopilot says level: 5 s
+        assert tracker.compare(0.05, 0.0, driving=False) == 0.0     # a bias, not an error
+    assert math.degrees(tracker.bias) == pytest.approx(2.0, abs=0.01)
+    drift = math.radians(0.5)                   # in flight its estimate drifts 0.5 deg up
+    corrections = [tracker.compare(0.05, drift, driving=True) for _ in range(200)]
+    assert corrections[0] == pytest.approx(drift * 0.05 / 2.0, rel=0.01)   # low-passed, 2 s
+    assert corrections[-1] == pytest.approx(drift * (1 - math.exp(-5.0)), rel=1e-3)   # 10 s
+    assert tracker.compare(0.05, math.nan, driving=True) == corrections[-1]     # not taken
 
 
 # ------------------------------------------------------------- into the autopilot

@@ -81,6 +81,26 @@ def build_parser():
                         help='with --backend mavlink: setpoints (and x and z of the csv) '
                              'relative to where the vehicle stood at connect (PX4: its local '
                              'origin is not where it takes off)')
+    parser.add_argument('--pose-source', choices=('autopilot', 'tracker'), default=None,
+                        help="with --backend mavlink: the bridge's pose_source (default: its "
+                             "params file's); tracker: a motion-capture tracker samples the "
+                             "vehicle's truth (the simulator's, or SIM_STATE / "
+                             'HIL_STATE_QUATERNION on --mavlink-url or --truth-url) and the '
+                             'bridge flies on it; the csv then shows that truth')
+    parser.add_argument('--tracker-rate', type=float, default=100.0, metavar='HZ',
+                        help='with --pose-source tracker: samples per second (default: 100)')
+    parser.add_argument('--tracker-latency', type=float, default=0.015, metavar='S',
+                        help='with --pose-source tracker: from taken to delivered (default: '
+                             '0.015)')
+    parser.add_argument('--tracker-noise', type=float, default=0.002, metavar='M',
+                        help='with --pose-source tracker: position noise std (default: 0.002)')
+    parser.add_argument('--tracker-dropout', nargs=2, type=float, action='append', default=[],
+                        metavar=('T', 'S'),
+                        help='with --pose-source tracker: the tracker silent for S seconds '
+                             'from T (repeatable; S large: for good)')
+    parser.add_argument('--truth-url', default=None,
+                        help="with --pose-source tracker and --mavlink-url: the simulator's "
+                             'truth on this second link (PX4 SIH: udpin:127.0.0.1:14540)')
     parser.add_argument('--setpoint', nargs=2, type=float, metavar=('X', 'Z'), default=None,
                         help='hover target [m] (default: setpoint_x, setpoint_z of --config)')
     parser.add_argument('--setpoint-step', nargs=3, type=float, action='append', default=[],
@@ -183,14 +203,24 @@ def main(argv=None):
             bridge_path = find_config(args.mavlink_params) if args.mavlink_params else None
             if args.engage and (not args.mavlink_url or args.arm):
                 raise ParamError('--engage needs --mavlink-url and no --arm: the pilot arms')
+            tracker = None
+            if args.pose_source == 'tracker':
+                tracker = {'rate_hz': args.tracker_rate, 'latency': args.tracker_latency,
+                           'noise': args.tracker_noise,
+                           'dropouts': [tuple(d) for d in args.tracker_dropout]}
+            elif args.truth_url or args.tracker_dropout:
+                raise ParamError('--truth-url and --tracker-dropout need --pose-source tracker')
             rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm,
                                  bridge_path, steps, progress=_progress,
                                  flight_mode=args.flight_mode, log=_log, engage=args.engage,
-                                 from_rest=args.from_rest)
+                                 from_rest=args.from_rest, pose_source=args.pose_source,
+                                 tracker=tracker, truth_url=args.truth_url)
             columns = MAVLINK_COLUMNS
-        elif steps or args.mavlink_params or args.flight_mode or args.engage or args.from_rest:
-            raise ParamError('--setpoint-step, --mavlink-params, --flight-mode, --engage and '
-                             '--from-rest need --backend mavlink')
+        elif (steps or args.mavlink_params or args.flight_mode or args.engage or args.from_rest
+              or args.pose_source or args.truth_url or args.tracker_dropout):
+            raise ParamError('--setpoint-step, --mavlink-params, --flight-mode, --engage, '
+                             '--from-rest, --pose-source, --truth-url and --tracker-dropout '
+                             'need --backend mavlink')
         else:
             rows = simulate(scenario, args.duration)
     except (ParamError, FileNotFoundError) as error:

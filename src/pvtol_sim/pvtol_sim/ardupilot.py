@@ -139,7 +139,10 @@ SITL_PARAMS = {'FS_THR_ENABLE': 1, 'FS_GCS_ENABLE': 0, 'FS_GCS_TIMEOUT': 5.0,
                **{f'FLTMODE{i}': mode for i, mode in enumerate(FLTMODES, start=1)},
                'RCMAP_ROLL': 1, 'RCMAP_PITCH': 2, 'RCMAP_THROTTLE': 3, 'RCMAP_YAW': 4,
                'RC_OPTIONS': 32, 'VISO_TYPE': 0, 'EK3_SRC1_POSXY': 3, 'EK3_SRC1_VELXY': 3,
-               'EK3_SRC1_POSZ': 1, 'EK3_SRC1_YAW': 1, 'GPS1_TYPE': 1}
+               'EK3_SRC1_POSZ': 1, 'EK3_SRC1_YAW': 1, 'GPS1_TYPE': 1, 'VISO_DELAY_MS': 10}
+#: What docs/indoors.md sets for a tracker without GPS (``indoors``): the acceptance's
+INDOOR_PARAMS = {'VISO_TYPE': 1, 'EK3_SRC1_POSXY': 6, 'EK3_SRC1_VELXY': 6, 'EK3_SRC1_POSZ': 6,
+                 'GPS1_TYPE': 0, 'VISO_DELAY_MS': 15}
 #: CopterParams field of each parameter PARAM_SET may change, with the field's unit
 COPTER_FIELDS = {'MOT_THST_HOVER': ('mot_thst_hover', 1.0), 'ANGLE_MAX': ('angle_max_cd', 1.0),
                  'ATC_INPUT_TC': ('atc_input_tc', 1.0),
@@ -916,6 +919,14 @@ class ArduPilotFirmware(Firmware):
         else:
             self.host.statustext('GCS Failsafe', WARNING)
             self.set_mode(LAND, 'GCS Failsafe')
+
+    def indoors(self):
+        """Take INDOOR_PARAMS: the EKF on the tracker's ODOMETRY, no GPS."""
+        self.store.update(INDOOR_PARAMS)
+
+    def vision_settings(self):
+        """Return (VISO_TYPE not 0, VISO_DELAY_MS [s])."""
+        return self.store['VISO_TYPE'] != 0, self.store['VISO_DELAY_MS'] * 1e-3
 
     def param_values(self):
         """``CopterParams.param_values`` with RC1-3, MAV_GCS_SYSID, RC_OVERRIDE_TIME, the store."""

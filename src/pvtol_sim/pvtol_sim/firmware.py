@@ -172,6 +172,13 @@ class Firmware:
         """Handle PARAM_SET of ``name``; return the value now in force, or None (no answer)."""
         return None
 
+    def indoors(self):
+        """Take the settings of flying without a GPS on a tracker (docs/indoors.md)."""
+
+    def vision_settings(self):
+        """Return (external nav on, its lag [s]) as the parameters in force say."""
+        return False, 0.0
+
     def gcs_heartbeat(self, system, now):
         """Take note of a HEARTBEAT from a ground station of ``system`` (nothing by default)."""
 

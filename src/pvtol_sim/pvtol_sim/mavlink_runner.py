@@ -26,10 +26,18 @@ time, and arms and enables only when ``arm`` is given.
 The vehicle starts on the ground: the bridge arms it with the throttle at minimum,
 the controller's first command enables the bridge, and the bridge's take-off search
 finds the hover throttle (``pvtol_bridge.hover``).
+
+With the bridge's ``pose_source: tracker`` a motion-capture tracker (``mocap.Tracker``,
+``tracker`` its options) samples the vehicle's truth and the bridge flies on its
+poses: the vehicle simulator's airframe, or with ``url`` the simulator's truth on that
+link (SIM_STATE of ArduCopter SITL, HIL_STATE_QUATERNION of PX4 SIH, asked for at
+TRUTH_RATE) or on a second link, ``truth_url``.  Then the rows' x, y and z are that
+truth in the tracker's flight plane, not the pose the controller saw.
 """
 
 import math
 
+from pvtol_bridge import room
 from pvtol_bridge.core import Bridge, configs_from_params
 from pvtol_bridge.crossaxis import cross_plane
 from pvtol_bridge.flight import Clock, Flight, FlightStopped, HandshakeError
@@ -39,6 +47,7 @@ from pvtol_bridge.sender import mavlink
 from pvtol_control.core.controller import Controller
 from pvtol_control.nodes.paramspec import ParamError, whole_ratio
 from pvtol_sim.mavlink_vehicle import make_vehicle, vehicle_params
+from pvtol_sim.mocap import Tracker, TRUTH_IDS, TRUTH_MESSAGES, TruthLocal, vehicle_truth
 from pvtol_sim.runner import COLUMNS
 
 #: Columns of a MAVLink run: the runner's, then the cross-plane position [m], the PWM
@@ -53,6 +62,36 @@ MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hove
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
+TRUTH_RATE = 200.0      #: [Hz] the simulator's truth asked for (SET_MESSAGE_INTERVAL)
+
+
+class TruthTap:
+    """A link that hands the simulator's truth messages to ``truth`` as they arrive."""
+
+    def __init__(self, link, truth, clock):
+        self._link, self.truth, self.clock = link, truth, clock
+        self.fresh = []                 #: (t, position, q) taken since the last read
+
+    def __getattr__(self, name):
+        return getattr(self._link, name)
+
+    def receive(self):
+        """Return what the link received, the truth taken out of it."""
+        out = []
+        for msg, address in self._link.receive():
+            if msg.get_type() in TRUTH_MESSAGES:
+                pose = self.truth.take(self.clock.now(), msg)
+                if pose is not None:
+                    self.fresh.append((self.truth.last[0], *pose))
+            else:
+                out.append((msg, address))
+        return out
+
+    def ask(self, profile, target):
+        """Ask ``target`` (system, component) for its truth at TRUTH_RATE."""
+        self._link.send(mavlink.MAVLink_command_long_message(
+            target[0], target[1], mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+            TRUTH_IDS[profile], 1.0e6 / TRUTH_RATE, 0, 0, 0, 0, 0))
 
 
 def make_bridge(values):
@@ -74,7 +113,8 @@ def _pwm(sent, channel):
 def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None, url=None,
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
                      setpoint_steps=(), progress=None, flight_mode=None, log=None,
-                     sim_param_steps=(), engage=False, pilot=None, from_rest=False):
+                     sim_param_steps=(), engage=False, pilot=None, from_rest=False,
+                     tracker=None, truth_url=None):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
@@ -94,7 +134,10 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     'ACRO'; PX4: STABILIZED) is requested before arming, and waited for.  ``from_rest``:
     the setpoints, and the rows' x and z, are relative to where the vehicle stood when
     the bridge armed it (with ``engage``: at connect; PX4's local origin is not its
-    take-off point: SIH's z at rest was -0.8 to +0.6 m from boot to boot).  Returns
+    take-off point: SIH's z at rest was -0.8 to +0.6 m from boot to boot).
+    ``tracker``: the ``mocap.Tracker`` options (rate_hz, latency, noise, dropouts, ...)
+    with ``pose_source: tracker``; ``truth_url``: the link of the simulator's truth
+    (default: ``url``'s own).  Returns
     (rows, bridge, vehicle); the rows' x and y are the position the vehicle reports
     (the simulator's truth plus its estimator's slow error, as SITL's figures are PX4's
     estimate);
@@ -121,6 +164,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 v_over[name] = b_values[name]
         values, _ = vehicle_params(paths, v_over)
         vehicle = make_vehicle(values, scenario.sim, now=clock.now())
+    flight_truth = _tracking(bridge, vehicle, clock, tracker, truth_url, b_values)
     ccfg = scenario.controller
     physics = EXTERNAL_POLL_HZ if external else vehicle.config.loop_rate_hz
     h = 1.0 / physics
@@ -132,6 +176,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
 
     flight = Flight(bridge, Controller(ccfg, scenario.setpoint), clock,
                     step_vehicle if vehicle is not None else None, log)
+    if flight_truth is not None:
+        flight.tracker = flight_truth.deliveries
     try:
         flight.connect(handshake_timeout, None if engage else flight_mode)
         enable = not external or arm or engage
@@ -175,8 +221,11 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
             sent = bridge.tick(now)
             if vehicle is not None:     # x and y as the autopilot reports them, as on SITL
                 x, vx, z, vz, pitch, rate = vehicle.plant.ros_state()
-                ex, ey = vehicle.estimate_error()
+                ex, ey = vehicle.estimate_error() if flight_truth is None else (0.0, 0.0)
                 x, y = x + ex, vehicle.cross_state()[0] + ey
+            elif flight_truth is not None and flight_truth.plane_truth() is not None:
+                x, y, z, vx, vz = flight_truth.plane_truth()
+                pitch, rate = flight.pose.pitch, flight.imu.pitch_rate
             else:
                 pose, imu, p = flight.pose, flight.imu, bridge.position
                 x, z, pitch, vx, vz = pose.x, pose.z, pose.pitch, pose.vx, pose.vz
@@ -209,7 +258,76 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         bridge.link.close()
         if vehicle is not None:
             vehicle.link.close()
+        if flight_truth is not None:
+            flight_truth.close()
     return rows, bridge, vehicle
+
+
+class _FlightTruth:
+    """The truth a tracker samples during a flight, and the tracker's deliveries."""
+
+    def __init__(self, bridge, vehicle, clock, mocap, tap, second):
+        self.bridge, self.vehicle, self.clock = bridge, vehicle, clock
+        self.mocap, self.tap, self.second = mocap, tap, second
+        self._asked = -math.inf
+
+    def deliveries(self, now):
+        """Sample the truth up to ``now``; return the poses the tracker delivers by then."""
+        if self.vehicle is not None:
+            x, _, z, _, pitch, _ = self.vehicle.plant.ros_state()
+            y, _, roll = self.vehicle.cross_state()
+            self.mocap.observe(now, *vehicle_truth(x, z, pitch, y, roll,
+                                                   self.vehicle.config.yaw))
+            return self.mocap.due(now)
+        if self.second is not None:
+            self.second.receive()
+        target = self.bridge.target
+        if target is not None and self.tap.truth.count == 0 and now - self._asked > 2.0:
+            self._asked = now
+            self.tap.ask(self.bridge.config.profile, target)
+        for t, position, q in self.tap.fresh:
+            self.mocap.observe(t, position, q)
+        self.tap.fresh.clear()
+        return self.mocap.due(now)
+
+    def plane_truth(self):
+        """Return the truth (x, y, z, vx, vz) in the tracker's plane, or None before any."""
+        last = self.tap.truth.last if self.tap is not None else None
+        tracker = self.bridge.tracker
+        if last is None or tracker.last is None:
+            return None
+        _, position, q, velocity = last
+        plane = tracker.plane or room.plane_at(tracker.last.position, tracker.last.q,
+                                               tracker.origin_up)
+        x, y, z = plane.coordinates(position)
+        vx, _, vz = plane.velocity(velocity)
+        return x, y, z, vx, vz
+
+    def close(self):
+        """Close the second link, if any."""
+        if self.second is not None:
+            self.second.close()
+
+
+def _tracking(bridge, vehicle, clock, options, truth_url, values):
+    """Return the flight's _FlightTruth with ``pose_source: tracker``, else None."""
+    if bridge.tracker is None:
+        if options or truth_url:
+            raise ValueError('a tracker (its rate, latency, noise, truth_url) needs the '
+                             "bridge's pose_source: tracker")
+        return None
+    mocap = Tracker(**(options or {}))
+    if vehicle is not None:
+        return _FlightTruth(bridge, vehicle, clock, mocap, None, None)
+    truth = TruthLocal()
+    if truth_url:
+        second = TruthTap(MavlinkLink(truth_url, values.get('source_system', 255), 191),
+                          truth, clock)
+        return _FlightTruth(bridge, None, clock, mocap, second, second)
+    tap = TruthTap(bridge.link, truth, clock)
+    bridge.link = tap
+    bridge.sender.link = tap
+    return _FlightTruth(bridge, None, clock, mocap, tap, None)
 
 
 def _flying(bridge, mode):
@@ -234,18 +352,22 @@ def _wind(bridge):
 
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
                   setpoint_steps=(), progress=None, flight_mode=None, log=None,
-                  engage=False, from_rest=False):
+                  engage=False, from_rest=False, pose_source=None, tracker=None,
+                  truth_url=None):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
     The bridge section comes from ``bridge_path`` (default ``path``), the vehicle
     simulator's from ``path``; errors become ParamError so the command line reports
     them, with the rows flown until the bridge stopped driving (``rows``, else None).
+    ``pose_source`` overrides the file's; ``tracker``, ``truth_url``: ``simulate_mavlink``.
     """
     from pvtol_bridge.link import LinkError
     from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE
     from pvtol_control.nodes.paramspec import load_params_file
     bridge_values = load_params_file(bridge_path or path, BRIDGE_NODE)
+    if pose_source is not None:
+        bridge_values['pose_source'] = pose_source
     try:
         configs_from_params(bridge_values)
     except ParamError as error:
@@ -257,8 +379,9 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       handshake_timeout=120.0 if url else 15.0,
                                       setpoint_steps=setpoint_steps, progress=progress,
                                       flight_mode=flight_mode, log=log, engage=engage,
-                                      from_rest=from_rest)
-    except (HandshakeError, LinkError) as error:
+                                      from_rest=from_rest, tracker=tracker,
+                                      truth_url=truth_url)
+    except (HandshakeError, LinkError, ValueError) as error:
         failure = ParamError(f'mavlink backend: {error}')
         failure.rows = getattr(error, 'rows', None)
         raise failure from None

@@ -95,6 +95,7 @@ from pvtol_sim import ardupilot, px4
 from pvtol_sim.airframe import Airframe, Body, markov_step
 from pvtol_sim.params import NODE_NAME as SIM_NODE, SIM_PARAMS
 from pvtol_sim.plant import SimConfig
+from pvtol_sim.vision import VisionInput
 
 os.environ.setdefault('MAVLINK20', '1')
 
@@ -248,6 +249,10 @@ VEHICLE_PARAMS = (
               'copter.parm 5) [s]', 0.5, 120.0),
     ParamSpec('fs_thr_enable', 3, 'FS_THR_ENABLE: the radio failsafe (0 off; copter.parm 1; '
               'the preflight check 3; every action lands here)', 0, 7),
+    ParamSpec('gps', True, 'the autopilot has a GPS (SITL: SIM_GPS1_ENABLE); false: indoors, '
+              "its position only from a tracker's ODOMETRY (``vision``), and its parameters "
+              'as docs/indoors.md sets them (VISO_TYPE 1, EK3_SRC1_* 6, GPS1_TYPE 0; PX4 '
+              'EKF2_EV_CTRL 15, EKF2_HGT_REF 3, EKF2_GPS_CTRL 0)', read_only=True),
     ParamSpec('land_speed', 0.5, 'LAND descent rate (LAND_SPEED) [m/s]', 0.05, 5.0),
     ParamSpec('heartbeat_rate_hz', 1.0, 'heartbeat rate [Hz]', 0.1, 50.0),
     ParamSpec('seed', 1, 'seed of the noise and disturbance', 0, 2**31 - 1),
@@ -308,6 +313,7 @@ class VehicleConfig:
     attitude_noise: float = _DEFAULT['attitude_noise']
     yaw: float = _DEFAULT['yaw']
     land_speed: float = _DEFAULT['land_speed']
+    gps: bool = _DEFAULT['gps']
     heartbeat_rate_hz: float = _DEFAULT['heartbeat_rate_hz']
     seed: int = _DEFAULT['seed']
 
@@ -343,6 +349,11 @@ class Vehicle:
         self._rng = random.Random(config.seed)   #: the gust's and the telemetry noise's
         self.body = Body(config, sim_config, self._rng)
         self.firmware = make_firmware(self.body, self)
+        if not config.gps:
+            self.firmware.indoors()
+        #: the external-nav input (ODOMETRY, SET_GPS_GLOBAL_ORIGIN): the position without GPS
+        self.vision = VisionInput(config.autopilot, *self.firmware.vision_settings(),
+                                  gps=config.gps)
         self._radio = None           #: the pilot's radio socket (``rc_in_port``)
         if config.rc_in_port:
             self._radio = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -411,6 +422,12 @@ class Vehicle:
             elif kind == 'MANUAL_CONTROL':
                 if msg.target in (0, self.config.system_id):
                     firmware.manual_control(msg, now)
+            elif kind == 'ODOMETRY':
+                self.vision.enabled, self.vision.delay = self.firmware.vision_settings()
+                self.vision.on_odometry(now, msg)
+            elif kind == 'SET_GPS_GLOBAL_ORIGIN':
+                if msg.target_system in (0, self.config.system_id):
+                    self.vision.on_origin(msg)
 
     def _read_radio(self):
         """Take the pilot's datagrams (SITL's AP_RCProtocol_UDP: 8 or 16 uint16, LE)."""
@@ -623,7 +640,13 @@ class Vehicle:
                 65535 if beam > high else round(100 * beam), mavlink.MAV_DISTANCE_SENSOR_LASER,
                 0, mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0))
         interval = self._intervals.get('LOCAL_POSITION_NED')
-        if interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
+        if interval is not None and not cfg.gps:
+            estimate = self.vision.estimate(now)
+            if estimate is not None and self._due('LOCAL_POSITION_NED', interval, now):
+                (n, e, d), (vn, ve, vd) = estimate
+                self.link.send(mavlink.MAVLink_local_position_ned_message(
+                    boot_ms, n, e, d, vn, ve, vd))
+        elif interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
             pn = cfg.position_noise
             ex, ey = self._position_error(now)

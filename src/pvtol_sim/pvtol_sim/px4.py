@@ -750,6 +750,15 @@ class Px4Firmware(Firmware):
 
     # ------------------------------------------------------------ streams
 
+    def indoors(self):
+        """EKF2 on external vision only (position, height, velocity, yaw), no GPS."""
+        self.params = replace(self.params, ekf2_ev_ctrl=15, ekf2_hgt_ref=3, ekf2_gps_ctrl=0,
+                              ekf2_ev_delay=15.0)
+
+    def vision_settings(self):
+        """Return (EKF2_EV_CTRL bit 0, EKF2_EV_DELAY [s])."""
+        return bool(self.params.ekf2_ev_ctrl & 1), self.params.ekf2_ev_delay * 1e-3
+
     def param_values(self):
         """PX4's parameters by name (``Px4Params.param_values``)."""
         return self.params.param_values()

@@ -136,13 +136,13 @@ def sitl_defaults(folder, parm=None, fixes=FIXED):
 
 
 def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.5,
-         duration=95, fixes=FIXED):
+         duration=95, fixes=FIXED, extra=()):
     out = tmp_path / f'{mode}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
               '--mavlink-url', 'tcp:127.0.0.1:5760', '--engage' if engage else '--arm',
               '--mavlink-params', str(params or find_config('mavlink_ardupilot_sitl.yaml')),
               '--flight-mode', mode, '--setpoint', '0', str(z),
-              '--duration', str(duration), '--csv', str(out), '--no-plot']
+              '--duration', str(duration), '--csv', str(out), '--no-plot', *extra]
     if not engage:
         at = runner.index('--duration')
         runner[at:at] = ['--setpoint-step', *(str(v) for v in STEP)]

@@ -35,6 +35,7 @@ setup(
         'console_scripts': [
             'sim = pvtol_sim.sim_node:main',
             'mavlink_vehicle = pvtol_sim.mavlink_vehicle:main',
+            'tracker = pvtol_sim.tracker_node:main',
         ],
     },
 )

@@ -30,6 +30,12 @@ the core at once; every decision is the core's.  On shutdown the thread stops an
 core's failsafe runs before the link closes; a failure in the thread ends the node the
 same way.
 
+With ``pose_source: tracker`` it also subscribes ``tracker_topic`` (a motion-capture
+driver's ``geometry_msgs/PoseStamped`` in the room's ENU frame; sensor-data QoS, which
+hears reliable and best-effort publishers): each pose goes to the core with the time it
+was taken on our clock (its stamp's age on the ROS clock, taken off ``time.monotonic()``),
+and the pose the core makes of it is published on ``pose`` at once.
+
 cmd_accel wakes nobody: it waits in its subscription's queue (``rosnode.TickInput``,
 deep enough for ``command_timeout``) and the tick takes it just before it ticks the
 core, which sends it.  Each taken command is given to the core with the time it most
@@ -96,6 +102,9 @@ class BridgeNode(Node):
                                 time.monotonic, raw=True)
         self._period = 1.0 / config.rate_hz
         self._last_take = None
+        if config.pose_source == 'tracker':
+            self.create_subscription(PoseStamped, merged['tracker_topic'], self._on_tracker,
+                                     qos_profile_sensor_data)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(SetBool, '~/arm', self._on_arm)
         self._last_diag = 0.0
@@ -148,6 +157,19 @@ class BridgeNode(Node):
                 arrival = arrival_estimate(now, earliest, ros_now - stamp)
             out.append((arrival, accel_z, pitch_accel))
         return out
+
+    def _on_tracker(self, msg):
+        """Hand a tracker pose to the core (stamped when taken); publish its pose sample."""
+        mono = time.monotonic()
+        ros_ns = self.get_clock().now().nanoseconds
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        taken = mono - max(0, ros_ns - stamp_ns) * 1e-9
+        p, o = msg.pose.position, msg.pose.orientation
+        with self._lock:
+            sample = self.core.set_tracker_pose(mono, taken, (p.x, p.y, p.z),
+                                                (o.w, o.x, o.y, o.z))
+        if sample is not None:
+            self.pose_pub.publish(self._pose(sample, max(0, min(stamp_ns, ros_ns))))
 
     def _on_enable(self, request, response):
         with self._lock:

@@ -268,6 +268,7 @@ class Bridge:
         self._enabled_at = None
         self._starting = (None, False)  #: (mapping, on the ground) of the enable in progress
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
+        self.position_count = 0        #: LOCAL_POSITION_NED received (the EKF has a position)
         self._rx = {}                  #: message type -> last receive time
         self._requested = {}           #: message id -> last request time
         self._unanswered = {}          #: message type -> stream requests since it came
@@ -482,6 +483,7 @@ class Bridge:
                 self._align_tracker(now, msg.pitch)
             return self.adapter.telemetry.on_attitude(now, msg)
         elif kind == 'LOCAL_POSITION_NED':
+            self.position_count += 1
             pose = self.adapter.telemetry.on_position(now, msg)
             if pose is not None:
                 self.estimate.measure(pose.t, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz))

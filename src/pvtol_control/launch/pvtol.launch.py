@@ -18,6 +18,8 @@ Launch the PVTOL suite: the controller and a backend (the sim, or the MAVLink br
     ros2 launch pvtol_control pvtol.launch.py [backend:=sim|mavlink] [namespace:=pvtol]
         [params_file:=...] [use_sim_time:=false] [realtime_factor:=1.0]
         [mavlink_params_file:=...] [vehicle_url:=] [vehicle_args:=...] [controller:=true]
+        [pose_source:=autopilot|tracker] [tracker_topic:=/vrpn_mocap/<body>/pose]
+        [tracker_sim:=false] [truth_url:=tcp:127.0.0.1:5762]
 
 With use_sim_time:=true the sim publishes /clock (at realtime_factor times real time)
 and the controller follows it.  backend:=mavlink starts the bridge and, unless
@@ -25,7 +27,9 @@ vehicle_url names a real vehicle, the MAVLink vehicle simulator; nothing flies u
 the operator calls the bridge's ~/arm and ~/enable services.  controller:=false leaves the
 controller out (run your own, or start it by hand:
 ros2 run pvtol_control controller --ros-args -r __ns:=/pvtol -r __node:=pvtol_controller
---params-file ...).
+--params-file ...).  pose_source:=tracker flies the bridge on a motion-capture pose on
+tracker_topic (docs/indoors.md); tracker_sim:=true starts the tracker simulator
+(``pvtol_sim`` ``tracker``) publishing there from a simulator's truth on truth_url.
 """
 
 import os
@@ -72,9 +76,22 @@ def _mavlink_nodes(context, namespace, params_file):
         raise RuntimeError(f'mavlink_params_file:={mavlink_params} does not exist')
     url = LaunchConfiguration('vehicle_url').perform(context)
     bridge_params = [mavlink_params] + ([{'url': url}] if url else [])
+    pose_source = LaunchConfiguration('pose_source').perform(context)
+    topic = LaunchConfiguration('tracker_topic').perform(context)
+    if pose_source:
+        bridge_params.append({'pose_source': pose_source})
+    if topic:
+        bridge_params.append({'tracker_topic': topic})
     actions = [Node(package='pvtol_bridge', executable='bridge', name='pvtol_bridge',
                     namespace=namespace, output='screen', emulate_tty=True,
                     parameters=bridge_params)]
+    if LaunchConfiguration('tracker_sim').perform(context).lower() == 'true':
+        tracker = {'truth_url': LaunchConfiguration('truth_url').perform(context)}
+        if topic:
+            tracker['topic'] = topic
+        actions.append(Node(package='pvtol_sim', executable='tracker', name='pvtol_tracker',
+                            namespace=namespace, output='screen', emulate_tty=True,
+                            parameters=[tracker]))
     if not url:
         # The vehicle simulator is a plain MAVLink endpoint, not a ROS node: it reads
         # the plant from params_file and the RC mapping and link from mavlink_params.
@@ -117,5 +134,20 @@ def generate_launch_description():
                               description='backend:=mavlink without vehicle_url: more '
                                           'arguments of the vehicle simulator (see python -m '
                                           'pvtol_sim.mavlink_vehicle --help)'),
+        DeclareLaunchArgument('pose_source', default_value='',
+                              description='backend:=mavlink: autopilot or tracker (empty: the '
+                                          "mavlink_params_file's pose_source)"),
+        DeclareLaunchArgument('tracker_topic', default_value='',
+                              description='pose_source:=tracker: the PoseStamped of the '
+                                          'motion-capture driver (e.g. /vrpn_mocap/<body>/pose; '
+                                          "empty: the params file's, tracker/pose)"),
+        DeclareLaunchArgument('tracker_sim', default_value='false',
+                              description='true: start the tracker simulator, publishing on '
+                                          "tracker_topic from the simulator's truth on "
+                                          'truth_url (a rehearsal; never with a real tracker)'),
+        DeclareLaunchArgument('truth_url', default_value='tcp:127.0.0.1:5762',
+                              description="tracker_sim:=true: the simulator's truth link "
+                                          "(ArduCopter SITL's second port; PX4 SIH: "
+                                          'udpin:127.0.0.1:14540)'),
         OpaqueFunction(function=_nodes),
     ])

@@ -98,6 +98,10 @@ def build_parser():
                         metavar=('T', 'S'),
                         help='with --pose-source tracker: the tracker silent for S seconds '
                              'from T (repeatable; S large: for good)')
+    parser.add_argument('--watch-after-stop', type=float, default=0.0, metavar='S',
+                        help='with --backend mavlink: when the bridge stops driving (its '
+                             'failsafe), go on recording for S seconds, then exit 0 with '
+                             '"stopped" and "landed" in the JSON (default: 0, exit 2)')
     parser.add_argument('--truth-url', default=None,
                         help="with --pose-source tracker and --mavlink-url: the simulator's "
                              'truth on this second link (PX4 SIH: udpin:127.0.0.1:14540)')
@@ -184,6 +188,7 @@ def _progress(t, bridge, now):
 def main(argv=None):
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
+    report = {}
     try:
         if not (math.isfinite(args.duration) and args.duration > 0.0):
             raise ParamError(f'--duration must be positive, got {args.duration!r}')
@@ -210,11 +215,13 @@ def main(argv=None):
                            'dropouts': [tuple(d) for d in args.tracker_dropout]}
             elif args.truth_url or args.tracker_dropout:
                 raise ParamError('--truth-url and --tracker-dropout need --pose-source tracker')
+            report = {}
             rows = run_from_args(scenario, args.duration, path, args.mavlink_url, args.arm,
                                  bridge_path, steps, progress=_progress,
                                  flight_mode=args.flight_mode, log=_log, engage=args.engage,
                                  from_rest=args.from_rest, pose_source=args.pose_source,
-                                 tracker=tracker, truth_url=args.truth_url)
+                                 tracker=tracker, truth_url=args.truth_url,
+                                 watch=args.watch_after_stop, report=report)
             columns = MAVLINK_COLUMNS
         elif (steps or args.mavlink_params or args.flight_mode or args.engage or args.from_rest
               or args.pose_source or args.truth_url or args.tracker_dropout):
@@ -242,6 +249,7 @@ def main(argv=None):
     summary = summarize(rows, scenario.setpoint)
     if args.backend == 'mavlink':
         summary['flight'] = flight_figures(rows, scenario.setpoint, steps)
+        summary.update(report)
     print(json.dumps(summary))
     return 0
 

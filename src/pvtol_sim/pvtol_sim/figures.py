@@ -90,6 +90,10 @@ def failures(figures, bounds=None):
 #: The acceptance bounds of flying in wind (issue 16), by figure.
 WIND_BOUNDS = {'x_error': 0.1, 'drift_y': 0.3, 'z_error': 0.1, 'max_pitch_deg': 15.0,
                'step_error': 0.1, 'wind_error': 0.5}
+#: Flying indoors on a tracker, judged in the simulator's truth (issue 26): ArduCopter SITL,
+#: and PX4 SIH (EKF2 on external vision only).
+INDOOR_BOUNDS = {'x_error': 0.03, 'z_error': 0.03, 'drift_y': 0.1, 'step_error': 0.05}
+PX4_INDOOR_BOUNDS = {'x_error': 0.1, 'z_error': 0.1, 'step_error': 0.1}
 TURBULENCE_BOUNDS = {'x_error': 0.25, 'x_max': 1.0, 'z_error': 0.15}
 GUST_BOUNDS = {'gust_max': 1.5, 'gust_back': 20.0}
 

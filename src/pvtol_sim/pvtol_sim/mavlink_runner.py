@@ -62,6 +62,9 @@ MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hove
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
+#: The same with a tracker: faster than its samples, so each is taken when it comes (at
+#: 100 Hz a 100 Hz tracker lost 40 % of its samples to the phase between the two).
+TRACKER_POLL_HZ = 400.0
 TRUTH_RATE = 200.0      #: [Hz] the simulator's truth asked for (SET_MESSAGE_INTERVAL)
 
 
@@ -114,7 +117,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                      arm=False, realtime=True, handshake_timeout=15.0, paths=(),
                      setpoint_steps=(), progress=None, flight_mode=None, log=None,
                      sim_param_steps=(), engage=False, pilot=None, from_rest=False,
-                     tracker=None, truth_url=None):
+                     tracker=None, truth_url=None, watch=0.0, report=None):
     """
     Fly ``scenario`` through MAVLink for ``duration`` s; return rows of MAVLINK_COLUMNS.
 
@@ -137,7 +140,11 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
     take-off point: SIH's z at rest was -0.8 to +0.6 m from boot to boot).
     ``tracker``: the ``mocap.Tracker`` options (rate_hz, latency, noise, dropouts, ...)
     with ``pose_source: tracker``; ``truth_url``: the link of the simulator's truth
-    (default: ``url``'s own).  Returns
+    (default: ``url``'s own).  ``watch`` > 0: when the bridge stops driving, the rows go
+    on for that long (its failsafe, the landing) instead of FlightStopped.  ``report``
+    (a dict) is filled with what the flight showed: ``stopped`` (t, reason) if the
+    bridge stopped, ``landed`` (disarmed, or on the ground, at the end) and ``tracker``
+    (its counts, and how many positions the autopilot streamed).  Returns
     (rows, bridge, vehicle); the rows' x and y are the position the vehicle reports
     (the simulator's truth plus its estimator's slow error, as SITL's figures are PX4's
     estimate);
@@ -166,7 +173,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         vehicle = make_vehicle(values, scenario.sim, now=clock.now())
     flight_truth = _tracking(bridge, vehicle, clock, tracker, truth_url, b_values)
     ccfg = scenario.controller
-    physics = EXTERNAL_POLL_HZ if external else vehicle.config.loop_rate_hz
+    physics = vehicle.config.loop_rate_hz if not external else \
+        TRACKER_POLL_HZ if flight_truth is not None else EXTERNAL_POLL_HZ
     h = 1.0 / physics
     n_ctrl = whole_ratio(physics, ccfg.rate_hz, 'the controller rate_hz')
 
@@ -191,11 +199,14 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
         engage_mode = (flight_mode or 'STABILIZE').upper()
         rows = {name: [] for name in MAVLINK_COLUMNS}
         t0 = clock.now()
+        if flight_truth is not None:        # the dropouts count from here, as the steps
+            flight_truth.mocap.dropouts = tuple((a + t0, d) for a, d in flight_truth.dropouts)
         steps = int(round(duration * physics))
         schedule = sorted(setpoint_steps)
         sim_schedule = sorted(sim_param_steps)
         last_progress = -math.inf
         taken_over = None
+        stopped = None
         m = bridge.mapping
         for i in range(steps + 1):
             t = i * h
@@ -244,7 +255,17 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
             if progress is not None and t - last_progress >= 1.0:
                 last_progress = t
                 progress(t, bridge, now)
+            if stopped is not None:
+                if t - stopped[0] >= watch:
+                    break
+                continue
             if flight.enabled and not bridge.enabled:
+                if watch > 0.0 and not engage:
+                    stopped = (t, bridge.failsafe)
+                    if log is not None:
+                        log(f'the bridge stopped driving at t = {t:.2f} s: {bridge.failsafe}; '
+                            f'watching {watch:g} s')
+                    continue
                 if engage and (bridge.failsafe or '').startswith('mode changed'):
                     if log is not None and taken_over is None:
                         log(f'the pilot took over at t = {t:.2f} s: {bridge.failsafe}')
@@ -252,7 +273,22 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                     continue
                 raise FlightStopped(f'the bridge stopped driving at t = {t:.2f} s: '
                                     f'{bridge.failsafe}', rows)
-        flight.land()
+        if stopped is None:
+            flight.land()
+        if report is not None:
+            report['stopped'] = {'t': stopped[0], 'reason': stopped[1]} if stopped else None
+            report['landed'] = not bridge.armed or bridge.landed_state == \
+                mavlink.MAV_LANDED_STATE_ON_GROUND
+            report['positions'] = bridge.position_count
+            if bridge.tracker is not None:
+                tr = bridge.tracker
+                report['tracker'] = {
+                    'received': tr.received, 'refused': tr.refused, 'refusal': tr.refusal,
+                    'forwarded': bridge.external_nav.sent,
+                    'origin_sends': bridge.external_nav.origin_sends,
+                    'autopilot_positions': bridge.position_count,
+                    'truth_samples': flight_truth.tap.truth.count if flight_truth.tap else 0,
+                    'taken': flight_truth.mocap.taken, 'dropped': flight_truth.mocap.dropped}
     finally:
         bridge.shutdown(clock.now())
         bridge.link.close()
@@ -269,6 +305,7 @@ class _FlightTruth:
     def __init__(self, bridge, vehicle, clock, mocap, tap, second):
         self.bridge, self.vehicle, self.clock = bridge, vehicle, clock
         self.mocap, self.tap, self.second = mocap, tap, second
+        self.dropouts = ()              #: (start, duration) from the flight's start
         self._asked = -math.inf
 
     def deliveries(self, now):
@@ -316,18 +353,22 @@ def _tracking(bridge, vehicle, clock, options, truth_url, values):
             raise ValueError('a tracker (its rate, latency, noise, truth_url) needs the '
                              "bridge's pose_source: tracker")
         return None
-    mocap = Tracker(**(options or {}))
+    options = dict(options or {})
+    dropouts = tuple(options.pop('dropouts', ()))
+    mocap = Tracker(**options)          # silent only from the flight's start on
     if vehicle is not None:
-        return _FlightTruth(bridge, vehicle, clock, mocap, None, None)
-    truth = TruthLocal()
-    if truth_url:
+        flown = _FlightTruth(bridge, vehicle, clock, mocap, None, None)
+    elif truth_url:
         second = TruthTap(MavlinkLink(truth_url, values.get('source_system', 255), 191),
-                          truth, clock)
-        return _FlightTruth(bridge, None, clock, mocap, second, second)
-    tap = TruthTap(bridge.link, truth, clock)
-    bridge.link = tap
-    bridge.sender.link = tap
-    return _FlightTruth(bridge, None, clock, mocap, tap, None)
+                          TruthLocal(), clock)
+        flown = _FlightTruth(bridge, None, clock, mocap, second, second)
+    else:
+        tap = TruthTap(bridge.link, TruthLocal(), clock)
+        bridge.link = tap
+        bridge.sender.link = tap
+        flown = _FlightTruth(bridge, None, clock, mocap, tap, None)
+    flown.dropouts = dropouts
+    return flown
 
 
 def _flying(bridge, mode):
@@ -353,14 +394,15 @@ def _wind(bridge):
 def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=None,
                   setpoint_steps=(), progress=None, flight_mode=None, log=None,
                   engage=False, from_rest=False, pose_source=None, tracker=None,
-                  truth_url=None):
+                  truth_url=None, watch=0.0, report=None):
     """
     Run for ``python -m pvtol_sim --backend mavlink``: params from ``path``; rows only.
 
     The bridge section comes from ``bridge_path`` (default ``path``), the vehicle
     simulator's from ``path``; errors become ParamError so the command line reports
     them, with the rows flown until the bridge stopped driving (``rows``, else None).
-    ``pose_source`` overrides the file's; ``tracker``, ``truth_url``: ``simulate_mavlink``.
+    ``pose_source`` overrides the file's; ``tracker``, ``truth_url``, ``watch``, ``report``:
+    ``simulate_mavlink``.
     """
     from pvtol_bridge.link import LinkError
     from pvtol_bridge.params import NODE_NAME as BRIDGE_NODE
@@ -380,7 +422,7 @@ def run_from_args(scenario, duration, path, url=None, arm=False, bridge_path=Non
                                       setpoint_steps=setpoint_steps, progress=progress,
                                       flight_mode=flight_mode, log=log, engage=engage,
                                       from_rest=from_rest, tracker=tracker,
-                                      truth_url=truth_url)
+                                      truth_url=truth_url, watch=watch, report=report)
     except (HandshakeError, LinkError, ValueError) as error:
         failure = ParamError(f'mavlink backend: {error}')
         failure.rows = getattr(error, 'rows', None)

@@ -68,3 +68,28 @@ SIM_PARAMS = (
               'callbacks (one wake-up per message; the fallback where rclpy cannot take)',
               read_only=True, choices=INPUT_PATHS),
 )
+
+TRACKER_NODE = 'pvtol_tracker'
+TRACKER_SOURCES = ('mavlink', 'ground_truth')
+
+#: The tracker simulator node's parameters (``tracker_node``, ``mocap.Tracker``).
+TRACKER_PARAMS = (
+    ParamSpec('source', 'mavlink', "mavlink: a simulator's truth on truth_url (SIM_STATE, "
+              "HIL_STATE_QUATERNION); ground_truth: the sim node's topic", read_only=True,
+              choices=TRACKER_SOURCES),
+    ParamSpec('truth_url', 'tcp:127.0.0.1:5762',
+              "the simulator's truth link (ArduCopter SITL's second port; PX4 SIH: "
+              'udpin:127.0.0.1:14540)', read_only=True),
+    ParamSpec('truth_rate_hz', 200.0, 'the truth asked for at this rate [Hz]', 1.0, 1000.0,
+              read_only=True),
+    ParamSpec('topic', 'tracker/pose', "the PoseStamped topic (a mocap driver's: "
+              '/vrpn_mocap/<body>/pose)', read_only=True),
+    ParamSpec('frame_id', 'world', "the room's ENU frame", read_only=True),
+    ParamSpec('rate_hz', 100.0, 'samples per second [Hz]', 1.0, 1000.0, read_only=True),
+    ParamSpec('latency', 0.015, 'from taken to published [s]', 0.0, 1.0, read_only=True),
+    ParamSpec('noise', 0.002, 'position noise std [m]', 0.0, 1.0, read_only=True),
+    ParamSpec('angle_noise', 0.002, 'attitude noise std [rad]', 0.0, 1.0, read_only=True),
+    ParamSpec('drop_probability', 0.0, 'each sample lost with this probability', 0.0, 0.99,
+              read_only=True),
+    ParamSpec('seed', 7, 'seed of the noise and the drops', 0, 2**31 - 1, read_only=True),
+)

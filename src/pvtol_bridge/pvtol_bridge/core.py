@@ -210,6 +210,7 @@ class Bridge:
                                         v['tracker_velocity_window'], plane,
                                         v['tracker_origin_z'], v['tracker_cross_window'])
             self.adapter.telemetry.tracking = True
+            self.adapter.telemetry.autopilot_velocity = v['tracker_velocity'] == 'autopilot'
         self._aligned_at = None         #: the last ATTITUDE the tracker's pitch was aligned by
         #: the position against its velocity: a watchdog (``consistency``)
         self.estimate = EstimateCheck(config.estimate_jump_limit)
@@ -269,6 +270,7 @@ class Bridge:
         self._starting = (None, False)  #: (mapping, on the ground) of the enable in progress
         self.landed_state = None       #: EXTENDED_SYS_STATE landed_state, if streamed
         self.position_count = 0        #: LOCAL_POSITION_NED received (the EKF has a position)
+        self.last_position = None      #: its last (v_north, v_east, v_down), as received
         self._rx = {}                  #: message type -> last receive time
         self._requested = {}           #: message id -> last request time
         self._unanswered = {}          #: message type -> stream requests since it came
@@ -379,6 +381,7 @@ class Bridge:
             self.tracker.configure(config.tracker_timeout, config.estimate_jump_limit,
                                    merged['tracker_velocity_window'],
                                    merged['tracker_cross_window'])
+            self.adapter.telemetry.autopilot_velocity = merged['tracker_velocity'] == 'autopilot'
         self.external_nav.rate_hz = merged['tracker_forward_rate_hz']
         # failsafe_action and angle_max are rules of the check: judge them anew
         self._preflight_options = preflight.Options.from_values(
@@ -484,6 +487,7 @@ class Bridge:
             return self.adapter.telemetry.on_attitude(now, msg)
         elif kind == 'LOCAL_POSITION_NED':
             self.position_count += 1
+            self.last_position = (msg.vx, msg.vy, msg.vz)
             pose = self.adapter.telemetry.on_position(now, msg)
             if pose is not None:
                 self.estimate.measure(pose.t, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz))

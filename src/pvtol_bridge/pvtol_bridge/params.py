@@ -196,6 +196,11 @@ TRACKER_PARAMS = (
     ParamSpec('tracker_timeout', 0.3,
               'no tracker pose taken within this while driving: failsafe_action (below it '
               'the vehicle flies on the last estimates) [s]', 0.02, 5.0),
+    ParamSpec('tracker_velocity', 'autopilot',
+              "autopilot: the bridge's estimates (hover, wind, the hold across the plane) use "
+              "the velocity of the autopilot's EKF, which fuses the tracker's pose with its "
+              "IMU (the slope of the tracker's position while the EKF has none); slope: the "
+              "tracker's slope always", choices=('autopilot', 'slope')),
     ParamSpec('tracker_velocity_window', 0.5,
               "the velocity along the plane and up is the slope of the tracker's position "
               'over this window (the hover and wind estimates) [s]', 0.02, 2.0),

@@ -65,6 +65,10 @@ from pvtol_bridge.hover import GRAVITY
 from pvtol_bridge.timesync import BootClock
 
 
+#: [s] the autopilot's velocity older than this is not used with a tracker (the slope is)
+EKF_VELOCITY_AGE = 0.1
+
+
 class PoseSample(NamedTuple):
     """
     A planar pose in ROS units: time [s], x, z [m], pitch [rad], vx, vz [m/s].
@@ -124,6 +128,9 @@ class PlaneTelemetry:
     def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0, tracking=False):
         self.tracking = tracking                 #: the pose is the tracker's (module doc)
         self.pitch_correction = 0.0              #: taken off the pitch (tracker) [rad]
+        #: with a tracker: the autopilot's velocity is used (``tracker_velocity``)
+        self.autopilot_velocity = True
+        self._ekf_velocity = None                #: (t, v_north, v_east, v_down) received
         self.trim = trim                         #: hover_pitch [rad, MAVLink sign]
         self.horizontal_drag = horizontal_drag   #: [1/s]; 0: no drag compensation
         self.velocity_window = velocity_window   #: [s]; 0: the autopilot's velocity
@@ -157,6 +164,8 @@ class PlaneTelemetry:
     def on_position(self, now, msg):
         """Take a LOCAL_POSITION_NED received at ``now``; return its PoseSample or None."""
         values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+        if self.tracking and all(map(math.isfinite, values)):
+            self._ekf_velocity = (now, msg.vx, msg.vy, msg.vz)
         if self.tracking or self.attitude is None or not all(map(math.isfinite, values)):
             return None
         taken = self.boot_clock.stamp(now, msg.time_boot_ms)
@@ -178,10 +187,16 @@ class PlaneTelemetry:
             return None
         yaw0 = self.heading
         c, s = math.cos(yaw0), math.sin(yaw0)
+        ekf = self._ekf_velocity
+        if self.autopilot_velocity and ekf is not None and now - ekf[0] <= EKF_VELOCITY_AGE:
+            v_north, v_east, v_down = ekf[1:]
+        else:
+            v_north, v_east = pose.vx * c - pose.vy * s, pose.vx * s + pose.vy * c
+            v_down = -pose.vz
         self.position = Position(now, pose.x * c - pose.y * s, pose.x * s + pose.y * c,
-                                 -pose.z, pose.vx * c - pose.vy * s, pose.vx * s + pose.vy * c,
-                                 -pose.vz)
-        return PoseSample(pose.t, pose.x, pose.z, self.plane_pitch(), pose.vx, pose.vz, pose.y)
+                                 -pose.z, v_north, v_east, v_down)
+        vx = v_north * c + v_east * s
+        return PoseSample(pose.t, pose.x, pose.z, self.plane_pitch(), vx, -v_down, pose.y)
 
     def _horizontal_velocity(self, taken, msg):
         """Return (v_north, v_east): the autopilot's, or its position's slope (module doc)."""

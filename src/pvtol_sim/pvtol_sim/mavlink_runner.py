@@ -56,9 +56,11 @@ from pvtol_sim.runner import COLUMNS
 #: ``pitch`` is the vehicle's true pitch with the simulator, else the pitch the controller
 #: sees (the tilt model (2) needs: drag and wind taken off); ``attitude_pitch`` is the
 #: autopilot's own (ATTITUDE, ROS sign); ``wind_along``, ``wind_across`` the bridge's
-#: wind estimate [m/s] (nan while it does not drive).
+#: wind estimate [m/s] (nan while it does not drive); ``autopilot_vx`` the velocity along
+#: the plane the autopilot reports (LOCAL_POSITION_NED; nan before it has one).
 MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover',
-                             'attitude_pitch', 'wind_along', 'wind_across', 'driving', 'mode')
+                             'attitude_pitch', 'wind_along', 'wind_across', 'driving', 'mode',
+                             'autopilot_vx')
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
@@ -249,7 +251,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                    _pwm(sent, m.roll.number), bridge.hover.hover(now),
                    -bridge.attitude.pitch if bridge.attitude else math.nan,
                    *_wind(bridge), float(bridge.state == 'driving'),
-                   float(bridge.custom_mode) if bridge.custom_mode is not None else math.nan)
+                   float(bridge.custom_mode) if bridge.custom_mode is not None else math.nan,
+                   _autopilot_vx(bridge))
             for name, value in zip(MAVLINK_COLUMNS, row):
                 rows[name].append(value)
             if progress is not None and t - last_progress >= 1.0:
@@ -381,6 +384,15 @@ def _flying(bridge, mode):
     wanted = pilot_mode(bridge.config.profile, mode)
     return (bridge.armed and bridge.landed_state == IN_AIR and wanted is not None
             and bridge.custom_mode == wanted)
+
+
+def _autopilot_vx(bridge):
+    """Return the autopilot's own velocity along the plane [m/s], nan before it has one."""
+    ekf = bridge.last_position
+    if ekf is None:
+        return math.nan
+    yaw = bridge.plane_heading
+    return ekf[0] * math.cos(yaw) + ekf[1] * math.sin(yaw)
 
 
 def _wind(bridge):

@@ -641,11 +641,15 @@ class Vehicle:
                 0, mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0))
         interval = self._intervals.get('LOCAL_POSITION_NED')
         if interval is not None and not cfg.gps:
+            # the EKF fuses the pose with its IMU: the velocity is as good as with a GPS
             estimate = self.vision.estimate(now)
             if estimate is not None and self._due('LOCAL_POSITION_NED', interval, now):
-                (n, e, d), (vn, ve, vd) = estimate
+                (n, e, d), _ = estimate
+                c, s = math.cos(yaw), math.sin(yaw)
+                nx, ny, nz = self._velocity_noise(now)
+                vx, vyc, vz = vx + nx, vyc + ny, vz + nz
                 self.link.send(mavlink.MAVLink_local_position_ned_message(
-                    boot_ms, n, e, d, vn, ve, vd))
+                    boot_ms, n, e, d, vx * c - vyc * s, vx * s + vyc * c, -vz))
         elif interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
             pn = cfg.position_noise

@@ -23,7 +23,8 @@ AUTO.LOITER and records LOCAL_POSITION_NED, what PX4's own position controller h
 for HOLD_SECONDS (75).  It writes the spread of the hold after its first 10 s: per axis
 the standard deviation and the share of samples within 0.1 m of the mean (PX4's
 setpoint is not streamed; the mean is the kindest reference), and the mean height above
-where it stood.
+where it stood; and the same spread in SIH's truth (HIL_STATE_QUATERNION, asked on the
+same link: ``truth_north_std``, ``truth_east_std``), how still the vehicle really was.
 The bridge's hold is judged against these in the same run (``test_px4_sitl``).
 """
 
@@ -41,6 +42,7 @@ from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set first)
 AUTO_TAKEOFF = 4 << 16 | 2 << 24
 AUTO_LOITER = 4 << 16 | 3 << 24
 SETTLE = 10.0           #: [s] of the hold left out
+EARTH = 6378137.0       #: [m] (flat earth about the hold)
 CLIMB = 20.0            #: [s] of the take-off before AUTO.LOITER is asked
 
 
@@ -62,6 +64,7 @@ def main(out_path, hold=75.0):
         raise RuntimeError('no heartbeat from PX4 on UDP 14550')
     m.mav.param_set_send(1, 1, b'MIS_TAKEOFF_ALT', 1.5, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
     state, since, asked, samples, texts = 'arm', time.monotonic(), -math.inf, [], []
+    truth = []                  #: (north, east) [m] of SIH's truth in the hold
     rest = None                 #: PX4's height on the ground (its origin is not there)
     height = None               #: above it
     end = time.monotonic() + 180.0
@@ -71,6 +74,7 @@ def main(out_path, hold=75.0):
             asked = now
             m.mav.heartbeat_send(6, 8, 0, 0, 0)
             m.mav.command_long_send(1, 1, 511, 0, 32, 20000, 0, 0, 0, 0, 0)
+            m.mav.command_long_send(1, 1, 511, 0, 115, 20000, 0, 0, 0, 0, 0)
             if state == 'arm':
                 m.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
             elif state == 'takeoff' and now - since < 5.0:
@@ -101,6 +105,11 @@ def main(out_path, hold=75.0):
                 raise RuntimeError(f'PX4 left AUTO.LOITER: {texts[-3:]}')
             if state == 'hold' and now - since > hold:
                 state = 'done'
+        elif kind == 'HIL_STATE_QUATERNION':
+            if state == 'hold' and now - since > SETTLE:
+                lat = math.radians(msg.lat * 1e-7)
+                truth.append((lat * EARTH, math.radians(msg.lon * 1e-7) * EARTH
+                              * math.cos(lat)))
         elif kind == 'LOCAL_POSITION_NED':
             if state == 'arm':
                 rest = -msg.z
@@ -114,6 +123,13 @@ def main(out_path, hold=75.0):
     result = {'samples': len(samples), 'north_std': north[0], 'north_within': north[1],
               'east_std': east[0], 'east_within': east[1],
               'height': statistics.fmean(s[2] for s in samples) - rest, 'texts': texts}
+    if len(truth) > 100:
+        result['truth_north_std'], result['truth_east_std'] = (
+            statistics.pstdev(s[i] for s in truth) for i in (0, 1))
+        mn, me = (statistics.fmean(s[i] for s in truth) for i in (0, 1))
+        result['truth_cov'] = [statistics.fmean((s[0] - mn) * (s[0] - mn) for s in truth),
+                               statistics.fmean((s[0] - mn) * (s[1] - me) for s in truth),
+                               statistics.fmean((s[1] - me) * (s[1] - me) for s in truth)]
     with open(out_path, 'w') as stream:
         json.dump(result, stream)
     return 0

@@ -85,6 +85,31 @@ def record(out_path, seconds):
     link.close()
 
 
+def hold_spread(path, window=15.0):
+    """
+    Return (std along the plane [m], its direction (north, east)) of the truth's hold.
+
+    The flight's setpoint step is where the true position moved most in 10 s (a 1 m
+    step against a hold that wanders tenths); its direction is the plane's, and the hold
+    is the ``window`` seconds ending 5 s before it.  No clock is shared with the runner.
+    """
+    rows = [json.loads(line) for line in open(path)]
+    truth = [r for r in rows if r[0] == 'T']
+    moves, j = [], 0
+    for r in truth:
+        while truth[j][1] < r[1] - 10.0:
+            j += 1
+        moves.append((math.hypot(r[2] - truth[j][2], r[3] - truth[j][3]), r, truth[j]))
+    _, after, before = max(moves, key=lambda m: m[0])
+    dn, de = after[2] - before[2], after[3] - before[3]
+    norm = math.hypot(dn, de) or 1.0
+    u = (dn / norm, de / norm)
+    t_step = before[1]
+    hold = [r[2] * u[0] + r[3] * u[1] for r in truth
+            if t_step - 5.0 - window <= r[1] <= t_step - 5.0]
+    return statistics.pstdev(hold), u
+
+
 def truth_figures(path, start, end):
     """
     Return the truth's drift and the estimate's errors between ``start`` and ``end`` [s].

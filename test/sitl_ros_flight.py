@@ -16,6 +16,7 @@
 The real-autopilot flight through ``ros2 launch`` (run by test_sitl.py, inside the namespace).
 
     python3 sitl_ros_flight.py SCENARIO.yaml MAVLINK.yaml OUT.json [--engage | --px4]
+        [--tracker]
 
 launches ``pvtol.launch.py backend:=mavlink vehicle_url:=tcp:127.0.0.1:5760`` (the
 controller and the bridge node against the SITL started beside it), waits for the
@@ -37,6 +38,13 @@ With ``--px4`` the autopilot is PX4 SITL (run by test_px4_sitl.py): the bridge l
 STABILIZED before ``~/arm``, as a pilot would with QGroundControl; and the setpoints
 and the recorded x, z are relative to where the vehicle stood when armed (PX4's local
 origin is not its take-off point).
+
+With ``--tracker`` (ArduCopter SITL without GPS: test_sitl_indoors.py) the launch line is
+the lab's with a motion-capture driver, ``pose_source:=tracker
+tracker_topic:=/vrpn_mocap/pvtol/pose``, and ``tracker_sim:=true`` stands in for the
+driver: the tracker simulator publishes there from SIM_STATE on SITL's second port
+(100 Hz, 15 ms, 2 mm).  The bridge's ``pose`` is then the tracker's: SIM_STATE's truth
+with 2 mm of noise.
 """
 
 import json
@@ -52,7 +60,7 @@ from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from pvtol_bridge import modes
 from pvtol_bridge.link import MavlinkLink
 from pvtol_control.core import frames
-from pvtol_sim.figures import flight_figures
+from pvtol_sim.figures import wind_figures
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 import ros_env
@@ -91,12 +99,16 @@ def px4_stabilized(timeout=60.0):
         link.close()
 
 
-def main(scenario, mavlink, out_path, engage=False, px4=False):
+TRACKER = ['pose_source:=tracker', 'tracker_topic:=/vrpn_mocap/pvtol/pose',
+           'tracker_sim:=true', 'truth_url:=tcp:127.0.0.1:5762']
+
+
+def main(scenario, mavlink, out_path, engage=False, px4=False, tracker=False):
     url = 'udpin:127.0.0.1:14550' if px4 else 'tcp:127.0.0.1:5760'
     launch = subprocess.Popen(
         ['ros2', 'launch', 'pvtol_control', 'pvtol.launch.py', 'backend:=mavlink',
          f'namespace:={NS}', f'params_file:={scenario}', f'mavlink_params_file:={mavlink}',
-         f'vehicle_url:={url}'], start_new_session=True)
+         f'vehicle_url:={url}', *(TRACKER if tracker else [])], start_new_session=True)
     rclpy.init()
     node = rclpy.create_node('pvtol_sitl_probe')
     reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -200,7 +212,7 @@ def main(scenario, mavlink, out_path, engage=False, px4=False):
             os.killpg(launch.pid, signal.SIGKILL)
     names = ('t', 'x', 'y', 'z', 'pitch', 'pitch_pwm', 'hover')
     rows = {n: [r[i] for r in state['rows']] for i, n in enumerate(names)}
-    figures = flight_figures(rows, (0.0, 1.5), (STEP,))
+    figures = wind_figures(rows, (0.0, 1.5), (STEP,))     # flight_figures', and x_error
     with open(out_path, 'w') as stream:
         json.dump({'figures': figures, 'rows': len(state['rows'])}, stream)
     return 0
@@ -240,4 +252,4 @@ def _engaged(node, state, t0, call, spin_until, out_path):
 
 if __name__ == '__main__':
     sys.exit(main(*sys.argv[1:4], engage='--engage' in sys.argv[4:],
-                  px4='--px4' in sys.argv[4:]))
+                  px4='--px4' in sys.argv[4:], tracker='--tracker' in sys.argv[4:]))

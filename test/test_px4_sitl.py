@@ -209,6 +209,13 @@ def test_px4_sitl_flight_figures(name, tmp_path, own_hold):
     # SIH's truth, about 20-65 s of the flight (its clock starts with the handshake)
     print('  SIH truth:', {k: round(v, 3) for k, v in _truth.truth_figures(
         truth, 25.0, 70.0).items()})
+    # the same in SIH's truth (issue 26): the bridge's hold no wider than AUTO.LOITER's
+    held, (un, ue) = _truth.hold_spread(truth)
+    nn, ne, ee = own_hold['truth_cov']
+    own = (un * un * nn + 2.0 * un * ue * ne + ue * ue * ee) ** 0.5
+    print(f'  hold in SIH truth over 15 s: the bridge {held:.3f} m std along the plane; '
+          f"PX4's AUTO.LOITER {own:.3f} m along the same direction")
+    assert 0.0 < own and held <= own
     print('  issue 17 bounds missed:', failures(figures) or 'none')
     # no PX4 failsafe in the flight: after the run's own LAND (the bridge's failsafe at
     # the end) its MANUAL_CONTROL stops, and with NAV_RCL_ACT 3 (Land, the preflight's

@@ -55,6 +55,13 @@ TRACKER = ('--pose-source', 'tracker', '--tracker-rate', '100', '--tracker-laten
            '--tracker-noise', '0.002')
 
 
+def _report(title, figures, bounds=INDOOR_BOUNDS):
+    print(f'ArduCopter SITL, {title}:')
+    for name, value in figures.items():
+        bound = bounds.get(name)
+        print(f'  {name:16s} {value:9.4f}' + (f'  (bound {bound:g})' if bound else ''))
+
+
 def _fly_indoors(mode, tmp_path, interface='rc_override', parm=None, extra=()):
     changes = dict(SITL_HOME)
     fixes = dict(sitl.FIXED, **INDOORS)
@@ -75,17 +82,33 @@ def test_arducopter_sitl_without_gps_flies_on_the_tracker(mode, interface, tmp_p
     summary, rows = _fly_indoors(mode, tmp_path, interface)
     figures = wind_figures(rows, (0.0, 1.5), (sitl.STEP,))
     name = 'GUIDED_NOGPS (quaternion)' if interface == 'attitude_target' else mode.upper()
-    sitl._report(f'no GPS, on the tracker, {name} (SIM_STATE truth)', figures)
+    _report(f'no GPS, on the tracker, {name} (SIM_STATE truth)', figures)
     assert not failures(figures, INDOOR_BOUNDS), failures(figures, INDOOR_BOUNDS)
     assert summary['tracker']['autopilot_positions'] > 1000     # the EKF took the pose
     assert summary['tracker']['refused'] == 0
+
+
+def test_arducopter_sitl_without_gps_through_ros2_launch_on_a_vrpn_style_topic(tmp_path):
+    """STABILIZE through ros2 launch: the bridge node on /vrpn_mocap/pvtol/pose."""
+    import json
+    scenario = sitl._ros_scenario(tmp_path, 1.5)
+    out = tmp_path / 'ros.json'
+    params = sitl.bridge_params(tmp_path, 'indoors.yaml', **SITL_HOME)
+    flight = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_ros_flight.py'),
+              str(scenario), str(params), str(out), '--tracker']
+    sitl._beside_sitl(flight, tmp_path, fixes=dict(sitl.FIXED, **INDOORS))
+    result = json.loads(out.read_text())
+    figures = result['figures']
+    _report('no GPS, on the tracker, STABILIZE through ros2 launch (tracker pose)', figures)
+    assert result['rows'] > 95 * 20 * 0.9
+    assert not failures(figures, INDOOR_BOUNDS), failures(figures, INDOOR_BOUNDS)
 
 
 def test_arducopter_sitl_without_gps_on_the_tracker_in_a_3_m_s_wind(tmp_path):
     wind = {'SIM_WIND_T': 1, 'SIM_WIND_SPD': 3, 'SIM_WIND_DIR': sitl.WIND_FROM['ahead']}
     summary, rows = _fly_indoors('stabilize', tmp_path, parm=sitl._parm_with(tmp_path, wind))
     figures = wind_figures(rows, (0.0, 1.5), (sitl.STEP,), wind=3.0)
-    sitl._report('no GPS, on the tracker, 3 m/s from ahead (SIM_STATE truth)', figures)
+    _report('no GPS, on the tracker, 3 m/s from ahead (SIM_STATE truth)', figures, WIND_BOUNDS)
     assert not failures(figures, WIND_BOUNDS), failures(figures, WIND_BOUNDS)
 
 

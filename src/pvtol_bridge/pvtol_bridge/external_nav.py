@@ -84,6 +84,7 @@ class ExternalNav:
         self._pending = None
         self._origin_sent = None
         self.origin_sends = 0
+        self.dropped = 0                #: poses not sent: not finite
 
     def offer(self, now, pose):
         """Take a new accepted pose; send it now if the rate allows (else it waits)."""
@@ -97,8 +98,13 @@ class ExternalNav:
             return
         if self._slot is not None and now < self._slot - 1e-9:
             return
-        self.sender.send(odometry(pose, max(0.0, pose.t) * 1e6))
         self._pending = None
+        try:
+            message = odometry(pose, max(0.0, pose.t) * 1e6)
+        except ValueError:          # the tracker refuses what is not finite; never sent
+            self.dropped += 1
+            return
+        self.sender.send(message)
         self.last_sent = now
         self._slot = now if self._slot is None else max(self._slot, now - 0.5 / self.rate_hz)
         self._slot += 1.0 / self.rate_hz

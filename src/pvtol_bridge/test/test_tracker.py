@@ -193,8 +193,15 @@ def test_odometry_is_ned_frd_with_the_body_velocity():
 def test_a_non_finite_pose_never_reaches_the_autopilot():
     tracker = TrackerInput(plane=room.Plane())
     pose = tracker.on_pose(1.0, 0.99, (0.0, 0.0, 0.0), LEVEL)
+    bad = pose._replace(position=(math.nan, 0.0, 0.0))
     with pytest.raises(ValueError):
-        external_nav.odometry(pose._replace(position=(math.nan, 0.0, 0.0)), 0)
+        external_nav.odometry(bad, 0)
+    link = FakeLink()
+    sender = Sender(link, 'px4')
+    sender.target = (1, 1)
+    nav = external_nav.ExternalNav(sender)
+    nav.offer(1.0, bad)                         # even past the tracker's own checks
+    assert nav.dropped == 1 and not link.sent
 
 
 def test_forwarding_is_bounded_to_its_rate_and_the_newest_goes():

@@ -27,11 +27,14 @@ cites in ``pvtol_bridge.external_nav``):
   LOCAL_FRD and the velocity in BODY_FRD, LOCAL_NED or LOCAL_FRD
   (``handle_message_odometry``); no origin needed for a local position.
 
-The estimate (what LOCAL_POSITION_NED reports without a GPS) is the last pose taken,
-carried forward by its velocity from when it was taken (arrival less the configured
-lag, VISO_DELAY_MS / EKF2_EV_DELAY): the EKF's IMU fills the gaps, so a short dropout
-goes on, and the estimate is lost ``TIMEOUT`` after the last pose (EKF3 and EKF2 fall
-back to dead reckoning and then give up).  A non-finite pose is counted and dropped.
+The position LOCAL_POSITION_NED reports without a GPS is the last pose taken, carried
+forward by its velocity from when it was taken (arrival less the configured lag,
+VISO_DELAY_MS / EKF2_EV_DELAY): the EKF's IMU fills the gaps, so a short dropout goes
+on, and the estimate is lost ``TIMEOUT`` after the last pose (EKF3 and EKF2 fall back
+to dead reckoning and then give up).  Its velocity is the IMU's, fused: the vehicle
+simulator reports the airframe's as it does with a GPS (``mavlink_vehicle``).  A
+non-finite pose is counted and dropped.  The conversions here are this module's own,
+not the bridge's (``pvtol_bridge.room``): a shared one would hide a frame error.
 Pure: time is an argument.
 """
 

@@ -1,0 +1,100 @@
+# Copyright 2026 The PVTOL node suite authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""
+Flying indoors on a tracker against real PX4 firmware: PX4 SIH without its GPS.
+
+Skipped, saying why, as test_px4_sitl.py is (``PVTOL_PX4_SITL``).  SIH's GPS is removed
+(``SENS_EN_GPSSIM 0``, ``EKF2_GPS_CTRL 0``) and EKF2 fuses external vision only
+(``EKF2_EV_CTRL 15``, ``EKF2_HGT_REF 3``, ``EKF2_EV_DELAY 15``: docs/indoors.md); the
+bridge flies ``pose_source: tracker`` on a motion-capture tracker that samples SIH's own
+truth (HIL_STATE_QUATERNION on PX4's second link, ``--truth-url``) and forwards it to
+EKF2 as ODOMETRY.  Each flight is
+
+    python -m pvtol_sim --backend mavlink --mavlink-url udpin:127.0.0.1:14550 --arm \
+        --mavlink-params mavlink_px4_sih.yaml --flight-mode MODE \
+        --pose-source tracker --tracker-rate 100 --tracker-latency 0.015 \
+        --tracker-noise 0.002 --truth-url udpin:127.0.0.1:14540 \
+        --setpoint 0 1.5 --setpoint-step 65 1 1.5 --duration 95
+
+(OFFBOARD: ``command_interface: attitude_target``), judged in SIH's truth
+(``figures.PX4_INDOOR_BOUNDS``); EKF2's velocity against the truth is printed.
+"""
+
+import math
+from pathlib import Path
+import statistics
+import sys
+
+from pvtol_sim.figures import failures, PX4_INDOOR_BOUNDS, wind_figures
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import test_px4_sitl as px4  # noqa: E402 (beside this file; its skip reason is ours)
+
+pytestmark = [pytest.mark.skipif(bool(px4._skip_reason()), reason=px4._skip_reason() or 'ok'),
+              pytest.mark.timeout(480)]
+
+#: No GPS, EKF2 on external vision (docs/indoors.md).
+INDOORS = {'SENS_EN_GPSSIM': 0, 'EKF2_GPS_CTRL': 0, 'EKF2_EV_CTRL': 15, 'EKF2_HGT_REF': 3,
+           'EKF2_EV_DELAY': 15}
+TRACKER = ['--pose-source', 'tracker', '--tracker-rate', '100', '--tracker-latency', '0.015',
+           '--tracker-noise', '0.002', '--truth-url', 'udpin:127.0.0.1:14540']
+FLIGHTS = {'stabilized': ('stabilize', {}), 'acro': ('acro', {}),
+           'offboard_quaternion': ('stabilize', {'command_interface': 'attitude_target',
+                                                 'pitch_mapping': 'angle'}),
+           'offboard_rates': ('stabilize', {'command_interface': 'attitude_target',
+                                            'pitch_mapping': 'rate'})}
+
+
+def _fly_indoors(name, tmp_path, mode, extra=(), **changes):
+    import csv
+    import json
+    out = tmp_path / f'{name}.csv'
+    params = dict(INDOORS, **(px4.OFFBOARD_FIXES if changes else {}))
+    runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
+              '--mavlink-url', 'udpin:127.0.0.1:14550', '--arm',
+              '--mavlink-params', str(px4._params(tmp_path, **changes)), '--flight-mode', mode,
+              '--setpoint', '0', '1.5', '--setpoint-step', *(str(v) for v in px4.STEP),
+              '--duration', '95', '--csv', str(out), '--no-plot', *TRACKER, *extra]
+    done, log = px4._beside_px4(runner, tmp_path, px4_params=params)
+    assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], log[-2000:])
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    with open(out, newline='') as stream:
+        reader = csv.DictReader(stream)
+        rows = {n: [] for n in reader.fieldnames}
+        for row in reader:
+            for n, value in row.items():
+                rows[n].append(float(value))
+    return summary, rows, log
+
+
+def _velocity_error(rows, start=20.0):
+    """Return (mean, rms) of EKF2's velocity along the plane less the truth's [m/s]."""
+    d = [a - v for t, a, v in zip(rows['t'], rows['autopilot_vx'], rows['vx'])
+         if t >= start and math.isfinite(a)]
+    return statistics.fmean(d), math.sqrt(statistics.fmean(e * e for e in d))
+
+
+@pytest.mark.parametrize('name', list(FLIGHTS))
+def test_px4_sih_without_gps_flies_on_the_tracker(name, tmp_path):
+    mode, changes = FLIGHTS[name]
+    summary, rows, log = _fly_indoors(name, tmp_path, mode, **changes)
+    figures = wind_figures(rows, (0.0, 1.5), (px4.STEP,))
+    px4._report(f'no GPS, on the tracker, {name} (SIH truth)', figures)
+    mean, rms = _velocity_error(rows)
+    print(f'  EKF2 velocity along the plane - truth: mean {mean:+.3f}, rms {rms:.3f} m/s; '
+          f"tracker: {summary['tracker']}")
+    assert summary['tracker']['autopilot_positions'] > 1000     # EKF2 took the pose
+    assert not failures(figures, PX4_INDOOR_BOUNDS), failures(figures, PX4_INDOOR_BOUNDS)

@@ -26,7 +26,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bridge_fakes import FakeLink  # noqa: E402, I100
+from bridge_fakes import FakeLink, G, heartbeat, make, telemetry  # noqa: E402, I100
 
 LEVEL = (1.0, 0.0, 0.0, 0.0)
 
@@ -229,3 +229,68 @@ def test_the_origin_goes_once_a_second_until_a_position_streams():
     assert len(origins) == 2
     assert (origins[0].latitude, origins[0].longitude, origins[0].altitude) == \
         (-353632610, 1491652300, 584000)
+
+
+# ------------------------------------------------------------------ in the bridge core
+
+def holding_on_the_tracker(position=True, **kw):
+    """Return a bridge on the tracker, armed on the ground at t = 1.0, poses fed at 20 Hz."""
+    bridge, link = make(pose_source='tracker', **kw)
+    t = 0.0
+    for i in range(21):
+        t = 0.05 * i
+        link.inbox = ([(heartbeat(armed=i > 6), ('127.0.0.1', 5760))] if i % 5 == 0 else []) \
+            + telemetry(t)[:None if position else 1]       # ATTITUDE, LOCAL_POSITION_NED
+        bridge.poll(t)
+        bridge.set_tracker_pose(t, t - 0.01, (2.0, 3.0, 0.05), yaw_q(math.pi / 2))
+        if i == 1:
+            assert bridge.request_arm(True, t)[0]
+        bridge.tick(t)
+    assert bridge.state == 'holding'
+    return bridge, link, t
+
+
+def test_enable_is_refused_without_a_fresh_tracker_pose_and_taken_with_one():
+    bridge, link, t = holding_on_the_tracker()
+    bridge.set_command(t + 0.35, G, 0.0)
+    ok, why = bridge.request_enable(True, t + 0.35)      # the last pose 0.36 s old
+    assert not ok and 'no fresh tracker pose' in why and 'tracker_timeout 0.3 s' in why
+    sample = bridge.set_tracker_pose(t + 0.35, t + 0.34, (2.0, 3.0, 0.05), yaw_q(math.pi / 2))
+    link.inbox = telemetry(t + 0.35)
+    bridge.poll(t + 0.35)
+    bridge.set_command(t + 0.35, G, 0.0)
+    ok, why = bridge.request_enable(True, t + 0.35)
+    assert ok, why
+    # the plane is held through the pose at enable: x 0 there, z from the floor
+    assert (sample.x, sample.z) == pytest.approx((0.0, 0.05))
+    plane = bridge.tracker.plane
+    assert (plane.east, plane.north, math.degrees(plane.yaw)) == pytest.approx((2.0, 3.0, 90.0))
+    moved = bridge.set_tracker_pose(t + 0.4, t + 0.39, (2.0, 3.1, 0.3), yaw_q(math.pi / 2))
+    assert (moved.x, moved.z) == pytest.approx((0.1, 0.3))     # north is +x here
+
+
+def test_the_pose_is_forwarded_and_the_origin_sent_until_a_position_streams():
+    bridge, link, t = holding_on_the_tracker(position=False, ekf_origin_latitude=47.0,
+                                             ekf_origin_longitude=8.5)
+    odometry = link.of('ODOMETRY')
+    assert len(odometry) == 21                       # 20 Hz here: under the 50 Hz bound
+    assert (odometry[-1].x, odometry[-1].y, odometry[-1].z) == pytest.approx((3.0, 2.0, -0.05))
+    origins = link.of('SET_GPS_GLOBAL_ORIGIN')
+    assert len(origins) == 2 and origins[0].latitude == 470000000   # at 0 and 1 s
+    status = bridge.status(t)
+    assert status['pose_source'] == 'tracker' and status['tracker_forwarded'] == 21
+
+
+def test_a_refused_pose_changes_nothing_and_is_counted():
+    bridge, link, t = holding_on_the_tracker()
+    before = bridge.tracker.last
+    assert bridge.set_tracker_pose(t, t, (math.nan, 0.0, 0.0), LEVEL) is None
+    assert bridge.set_tracker_pose(t, t, (9.0, 3.0, 0.05), yaw_q(math.pi / 2)) is None
+    assert bridge.tracker.last is before and bridge.tracker.refused == 2
+    assert 'jumped' in bridge.status(t)['tracker_refusal']
+
+
+def test_without_a_tracker_its_poses_are_ignored():
+    bridge, link = make()
+    assert bridge.set_tracker_pose(0.0, 0.0, (0.0, 0.0, 0.0), LEVEL) is None
+    assert bridge.tracker is None and 'tracker_age' not in bridge.status(0.0)

@@ -116,7 +116,8 @@ def test_arducopter_sitl_a_short_dropout_changes_nothing_and_a_lost_tracker_land
     # silent 0.2 s at 50 s: no failsafe; silent for good from 60 s: LAND within
     # tracker_timeout (0.3 s) + 0.1 s, the reason said, the vehicle on the ground
     summary, rows = _fly_indoors('stabilize', tmp_path, extra=(
-        '--tracker-dropout', '50', '0.2', '--tracker-dropout', '60', '1000'))
+        '--tracker-dropout', '50', '0.2', '--tracker-dropout', '60', '1000',
+        '--watch-after-stop', '25'))
     t, x = rows['t'], rows['x']
     around = [abs(x[i]) for i, ti in enumerate(t) if 49.0 <= ti <= 55.0]
     print(f'excursion around the 0.2 s dropout: {max(around):.4f} m')
@@ -126,3 +127,8 @@ def test_arducopter_sitl_a_short_dropout_changes_nothing_and_a_lost_tracker_land
     assert 'tracker pose stale' in stopped['reason']
     assert 60.3 < stopped['t'] <= 60.3 + 0.1 + 0.05          # + one bridge tick
     assert summary['landed'], summary
+    after = [(ti, z) for ti, z in zip(t, rows['z']) if ti >= stopped['t']]
+    rate = max((a[1] - b[1]) / (b[0] - a[0]) for a, b in zip(after, after[1:]))
+    print(f'after the failsafe (SIM_STATE): fastest descent {rate:.2f} m/s, '
+          f'height at the end {after[-1][1]:.3f} m')
+    assert after[-1][1] < 0.1 and rate < 1.5

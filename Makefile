@@ -23,8 +23,10 @@ demo: $(STAMP)
 	$(RUN) -m pvtol_sim --config paper.yaml --csv out/paper.csv --plot out/paper.png
 	$(RUN) -m pvtol_control.core.gains config/paper.yaml
 
+# On every core (pytest-xdist): the flights against the vehicle simulator are each a
+# process's work of seconds.
 test: $(STAMP)
-	$(RUN) -m pytest
+	$(RUN) -m pytest -n auto
 
 bench: $(STAMP)
 	$(RUN) bench/run.py

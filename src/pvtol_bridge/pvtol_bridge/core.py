@@ -211,6 +211,7 @@ class Bridge:
                                         v['tracker_origin_z'], v['tracker_cross_window'])
             self.adapter.telemetry.tracking = True
             self.adapter.telemetry.autopilot_velocity = v['tracker_velocity'] == 'autopilot'
+            self.adapter.telemetry.velocity_tolerance = v['tracker_velocity_tolerance']
         self._aligned_at = None         #: the last ATTITUDE the tracker's pitch was aligned by
         #: the position against its velocity: a watchdog (``consistency``)
         self.estimate = EstimateCheck(config.estimate_jump_limit)
@@ -382,6 +383,7 @@ class Bridge:
                                    merged['tracker_velocity_window'],
                                    merged['tracker_cross_window'])
             self.adapter.telemetry.autopilot_velocity = merged['tracker_velocity'] == 'autopilot'
+            self.adapter.telemetry.velocity_tolerance = merged['tracker_velocity_tolerance']
         self.external_nav.rate_hz = merged['tracker_forward_rate_hz']
         # failsafe_action and angle_max are rules of the check: judge them anew
         self._preflight_options = preflight.Options.from_values(
@@ -1041,6 +1043,7 @@ class Bridge:
         if self.tracker is not None:
             status.update(self.tracker.status(now))
             status['tracker_forwarded'] = self.external_nav.sent
+            status['tracker_velocity_rejected'] = self.adapter.telemetry.velocity_rejected
             status['ekf_origin_sends'] = self.external_nav.origin_sends
         for finding in self.preflight or ():
             if finding.severity != preflight.OK:

@@ -24,9 +24,11 @@ EKF2 external vision (``EKF2_EV_CTRL``) takes the same pair (mavlink_receiver.cp
 message serves both: the room's pose in NED (``room``: north, east, down of the room's
 ENU), the body-to-room quaternion NED/FRD, the velocity in FRD, angular rates unknown
 (NaN), covariances unknown (NaN: the autopilot's own noise parameters, VISO_POS_M_NSE /
-EKF2_EVP_NOISE, decide).  ``time_usec`` is when the tracker took the pose, on the
-bridge's clock: ArduPilot estimates the offset to its own and adds VISO_DELAY_MS; PX4
-without TIMESYNC stamps it on arrival and subtracts EKF2_EV_DELAY.
+EKF2_EVP_NOISE, decide), ``estimator_type`` MAV_ESTIMATOR_TYPE_VISION: PX4 hands
+MOCAP to ``vehicle_mocap_odometry``, which EKF2 does not fuse (found on SIH: EKF2 had no
+position at all; ArduPilot ignores the field).  ``time_usec`` is when the tracker took
+the pose, on the bridge's clock: ArduPilot estimates the offset to its own and adds
+VISO_DELAY_MS; PX4 without TIMESYNC stamps it on arrival and subtracts EKF2_EV_DELAY.
 
 Forwarding is bounded to ``rate_hz`` (ArduPilot wants at least 4 Hz; a 240 Hz tracker
 would fill a telemetry radio): a pose waits for its slot on a grid of ``1 / rate_hz``
@@ -61,7 +63,7 @@ def odometry(pose, time_usec):
     return mavlink.MAVLink_odometry_message(
         int(time_usec), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
         north, east, down, list(q), vx, vy, vz, math.nan, math.nan, math.nan,
-        NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100)
+        NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_VISION, 100)
 
 
 def global_origin(target_system, latitude, longitude, altitude, time_usec=0):

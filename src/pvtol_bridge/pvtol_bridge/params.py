@@ -201,6 +201,10 @@ TRACKER_PARAMS = (
               "the velocity of the autopilot's EKF, which fuses the tracker's pose with its "
               "IMU (the slope of the tracker's position while the EKF has none); slope: the "
               "tracker's slope always", choices=('autopilot', 'slope')),
+    ParamSpec('tracker_velocity_tolerance', 0.5,
+              "tracker_velocity autopilot: the autopilot's velocity further than this from "
+              "the tracker's slope is not taken (the slope is): PX4 streams its dead "
+              'reckoning without a position, 6 m/s off on SIH [m/s]', 0.05, 5.0),
     ParamSpec('tracker_velocity_window', 0.5,
               "the velocity along the plane and up is the slope of the tracker's position "
               'over this window (the hover and wind estimates) [s]', 0.02, 2.0),

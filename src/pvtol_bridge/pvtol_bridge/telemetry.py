@@ -128,8 +128,11 @@ class PlaneTelemetry:
     def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0, tracking=False):
         self.tracking = tracking                 #: the pose is the tracker's (module doc)
         self.pitch_correction = 0.0              #: taken off the pitch (tracker) [rad]
-        #: with a tracker: the autopilot's velocity is used (``tracker_velocity``)
+        #: with a tracker: the autopilot's velocity is used (``tracker_velocity``) while
+        #: it agrees with the tracker's slope within ``velocity_tolerance`` [m/s]
         self.autopilot_velocity = True
+        self.velocity_tolerance = 0.5
+        self.velocity_rejected = 0               #: tracker samples it disagreed at
         self._ekf_velocity = None                #: (t, v_north, v_east, v_down) received
         self.trim = trim                         #: hover_pitch [rad, MAVLink sign]
         self.horizontal_drag = horizontal_drag   #: [1/s]; 0: no drag compensation
@@ -188,11 +191,16 @@ class PlaneTelemetry:
         yaw0 = self.heading
         c, s = math.cos(yaw0), math.sin(yaw0)
         ekf = self._ekf_velocity
+        v_north, v_east = pose.vx * c - pose.vy * s, pose.vx * s + pose.vy * c
+        v_down = -pose.vz
         if self.autopilot_velocity and ekf is not None and now - ekf[0] <= EKF_VELOCITY_AGE:
-            v_north, v_east, v_down = ekf[1:]
-        else:
-            v_north, v_east = pose.vx * c - pose.vy * s, pose.vx * s + pose.vy * c
-            v_down = -pose.vz
+            # PX4 streams LOCAL_POSITION_NED without a position too (its dead reckoning:
+            # on SIH 6 m/s off): only a velocity that agrees with the tracker's is taken
+            if max(math.hypot(ekf[1] - v_north, ekf[2] - v_east),
+                   abs(ekf[3] - v_down)) <= self.velocity_tolerance:
+                v_north, v_east, v_down = ekf[1:]
+            else:
+                self.velocity_rejected += 1
         self.position = Position(now, pose.x * c - pose.y * s, pose.x * s + pose.y * c,
                                  -pose.z, v_north, v_east, v_down)
         vx = v_north * c + v_east * s

@@ -294,3 +294,22 @@ def test_without_a_tracker_its_poses_are_ignored():
     bridge, link = make()
     assert bridge.set_tracker_pose(0.0, 0.0, (0.0, 0.0, 0.0), LEVEL) is None
     assert bridge.tracker is None and 'tracker_age' not in bridge.status(0.0)
+
+
+def test_an_autopilot_velocity_that_disagrees_with_the_tracker_is_not_taken():
+    # PX4 streams LOCAL_POSITION_NED without a position (its dead reckoning, 6 m/s off
+    # on SIH once EKF2 had no pose): the bridge's estimates must not fly on it
+    from bridge_fakes import position
+    bridge, link, t = holding_on_the_tracker()
+    tel = bridge.adapter.telemetry
+    for i, (vn, ve) in enumerate([(0.1, 0.0), (3.0, -1.5)]):
+        now = t + 0.05 * (i + 1)
+        link.inbox = [(position(3.0, 2.0, -0.05, vn=vn, ve=ve), None)]
+        bridge.poll(now)
+        sample = bridge.set_tracker_pose(now, now - 0.01, (2.0, 3.0, 0.05), yaw_q(math.pi / 2))
+        if i == 0:      # agrees within tracker_velocity_tolerance (0.5 m/s): the EKF's
+            assert tel.position.v_north == pytest.approx(0.1) and tel.velocity_rejected == 0
+        else:           # runs away: the tracker's slope (at rest) instead, counted
+            assert tel.position.v_north == pytest.approx(0.0, abs=0.01)
+            assert sample.vx == pytest.approx(0.0, abs=0.01) and tel.velocity_rejected == 1
+    assert bridge.status(now)['tracker_velocity_rejected'] == 1

@@ -343,6 +343,7 @@ class Vehicle:
         self._position_error_at = None
         self._perror = [0.0, 0.0]
         self._intervals = {}         #: message name -> interval [s]
+        self._fused_at = None        #: when the estimator last had the tracker's pose
         self._last_sent = {}
         self._physics_time = now
         self.events = deque(maxlen=10000)   #: (time, kind, detail): what the firmware saw
@@ -643,13 +644,19 @@ class Vehicle:
         if interval is not None and not cfg.gps:
             # the EKF fuses the pose with its IMU: the velocity is as good as with a GPS
             estimate = self.vision.estimate(now)
-            if estimate is not None and self._due('LOCAL_POSITION_NED', interval, now):
-                (n, e, d), _ = estimate
+            if estimate is not None:
+                self._fused_at = now
+            since = self._fused_at if self._fused_at is not None else self.boot
+            drift = self.vision.dead_reckoning(now, since) if estimate is None else (0.0, 0.0)
+            if drift is not None and self._due('LOCAL_POSITION_NED', interval, now):
                 c, s = math.cos(yaw), math.sin(yaw)
+                n, e, d = estimate[0] if estimate is not None else (
+                    x * c - yc * s, x * s + yc * c, -z)
                 nx, ny, nz = self._velocity_noise(now)
                 vx, vyc, vz = vx + nx, vyc + ny, vz + nz
                 self.link.send(mavlink.MAVLink_local_position_ned_message(
-                    boot_ms, n, e, d, vx * c - vyc * s, vx * s + vyc * c, -vz))
+                    boot_ms, n, e, d, vx * c - vyc * s + drift[0],
+                    vx * s + vyc * c + drift[1], -vz))
         elif interval is not None and self._due('LOCAL_POSITION_NED', interval, now):
             c, s = math.cos(yaw), math.sin(yaw)
             pn = cfg.position_noise

@@ -24,8 +24,12 @@ cites in ``pvtol_bridge.external_nav``):
   NED by the message's quaternion.  Without a GPS the EKF has no position until its
   origin is set (SET_GPS_GLOBAL_ORIGIN; one that is set ignores another).
 - PX4 (EKF2 with ``EKF2_EV_CTRL`` bit 0): ODOMETRY with the pose in LOCAL_NED or
-  LOCAL_FRD and the velocity in BODY_FRD, LOCAL_NED or LOCAL_FRD
-  (``handle_message_odometry``); no origin needed for a local position.
+  LOCAL_FRD and the velocity in BODY_FRD, LOCAL_NED or LOCAL_FRD, and an
+  ``estimator_type`` of UNKNOWN, NAIVE, VISION or VIO (``handle_message_odometry``:
+  MOCAP goes to ``vehicle_mocap_odometry``, which EKF2 does not fuse); no origin needed
+  for a local position.  Without one PX4 still streams LOCAL_POSITION_NED (the stream
+  does not look at ``xy_valid``): its dead reckoning, whose velocity runs away
+  (``dead_reckoning``; SIH: 6 m/s off within a minute).
 
 The position LOCAL_POSITION_NED reports without a GPS is the last pose taken, carried
 forward by its velocity from when it was taken (arrival less the configured lag,
@@ -41,6 +45,8 @@ Pure: time is an argument.
 import math
 
 FRAME_LOCAL_NED, FRAME_LOCAL_FRD, FRAME_BODY_FRD = 1, 20, 12
+PX4_FUSED_TYPES = (0, 1, 2, 3)  #: MAV_ESTIMATOR_TYPE UNKNOWN, NAIVE, VISION, VIO
+DRIFT = 0.1             #: [m/s^2] how fast PX4's dead-reckoned velocity runs away (model)
 TIMEOUT = 1.0           #: [s] after the last pose the estimate is lost (the model's)
 
 
@@ -80,7 +86,8 @@ class VisionInput:
             ok = frames == (FRAME_LOCAL_FRD, FRAME_BODY_FRD)
         else:
             ok = msg.frame_id in (FRAME_LOCAL_NED, FRAME_LOCAL_FRD) and \
-                msg.child_frame_id in (FRAME_BODY_FRD, FRAME_LOCAL_NED, FRAME_LOCAL_FRD)
+                msg.child_frame_id in (FRAME_BODY_FRD, FRAME_LOCAL_NED, FRAME_LOCAL_FRD) \
+                and msg.estimator_type in PX4_FUSED_TYPES
         values = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, *msg.q)
         if not (ok and self.enabled and all(map(math.isfinite, values))):
             self.ignored += 1
@@ -90,6 +97,13 @@ class VisionInput:
             velocity = _rotate(tuple(msg.q), velocity)
         self.last = (now - self.delay, (msg.x, msg.y, msg.z), velocity)
         self.taken += 1
+
+    def dead_reckoning(self, now, since):
+        """Return PX4's velocity error [m/s] (north, east) ``now``, no pose since ``since``."""
+        if self.autopilot != 'px4' or self.gps:
+            return None
+        drift = DRIFT * max(0.0, now - since)
+        return drift, -0.5 * drift
 
     def estimate(self, now):
         """Return the EKF's (NED position, NED velocity) now, or None: no position."""

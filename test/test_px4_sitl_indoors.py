@@ -17,7 +17,8 @@ Flying indoors on a tracker against real PX4 firmware: PX4 SIH without its GPS.
 
 Skipped, saying why, as test_px4_sitl.py is (``PVTOL_PX4_SITL``).  SIH's GPS is removed
 (``SENS_EN_GPSSIM 0``, ``EKF2_GPS_CTRL 0``) and EKF2 fuses external vision only
-(``EKF2_EV_CTRL 15``, ``EKF2_HGT_REF 3``, ``EKF2_EV_DELAY 15``: docs/indoors.md); the
+(``EKF2_EV_CTRL 15``, ``EKF2_HGT_REF 3``, ``EKF2_EV_DELAY 15``, the compass off,
+``EKF2_MAG_TYPE 5``: docs/indoors.md); the
 bridge flies ``pose_source: tracker`` on a motion-capture tracker that samples SIH's own
 truth (HIL_STATE_QUATERNION on PX4's second link, ``--truth-url``) and forwards it to
 EKF2 as ODOMETRY.  Each flight is
@@ -48,7 +49,7 @@ pytestmark = [pytest.mark.skipif(bool(px4._skip_reason()), reason=px4._skip_reas
 
 #: No GPS, EKF2 on external vision (docs/indoors.md).
 INDOORS = {'SENS_EN_GPSSIM': 0, 'EKF2_GPS_CTRL': 0, 'EKF2_EV_CTRL': 15, 'EKF2_HGT_REF': 3,
-           'EKF2_EV_DELAY': 15}
+           'EKF2_EV_DELAY': 15, 'EKF2_MAG_TYPE': 5}
 TRACKER = ['--pose-source', 'tracker', '--tracker-rate', '100', '--tracker-latency', '0.015',
            '--tracker-noise', '0.002', '--truth-url', 'udpin:127.0.0.1:14540']
 FLIGHTS = {'stabilized': ('stabilize', {}), 'acro': ('acro', {}),

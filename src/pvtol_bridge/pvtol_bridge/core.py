@@ -720,8 +720,9 @@ class Bridge:
             self._request_streams(now)
             self._request_params(now)
             if self.tracker is not None:
-                seen = self._rx.get('LOCAL_POSITION_NED')
-                self.external_nav.tick(now, seen is not None and now - seen < 1.0)
+                seen = self._rx.get('LOCAL_POSITION_NED')   # ArduPilot's EKF needs an origin
+                self.external_nav.tick(now, self.config.profile != 'ardupilot'
+                                       or (seen is not None and now - seen < 1.0))
                 self.external_nav.flush(now)
         gap = None if self._last_tick is None else now - self._last_tick
         self._last_tick = now

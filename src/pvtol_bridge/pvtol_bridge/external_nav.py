@@ -18,11 +18,15 @@ The tracker's pose into the autopilot: ODOMETRY, and the EKF origin where there 
 Both autopilots take a motion-capture pose as MAVLink ODOMETRY (facts.md): ArduPilot's
 ExternalNav (AP_VisualOdom, ``VISO_TYPE 1``) only with ``frame_id`` MAV_FRAME_LOCAL_FRD
 and ``child_frame_id`` MAV_FRAME_BODY_FRD (GCS_Common.cpp ``handle_odometry``), the
-velocity in the body frame, which it turns to NED with the message's quaternion; PX4's
-EKF2 external vision (``EKF2_EV_CTRL``) takes the same pair (mavlink_receiver.cpp
-``handle_message_odometry``: the pose frame FRD, the velocity BODY_FRD).  So one
-message serves both: the room's pose in NED (``room``: north, east, down of the room's
-ENU), the body-to-room quaternion NED/FRD, the velocity in FRD, angular rates unknown
+velocity in the body frame, which it turns to NED with the message's quaternion.  PX4's
+EKF2 external vision (``EKF2_EV_CTRL``) takes that pair too, but with a pose frame of
+FRD it fuses the yaw as relative and never sets ``yaw_align`` (ev_yaw_control.cpp):
+SIH then refused to arm, "heading estimate not stable".  So PX4 gets ``frame_id``
+MAV_FRAME_LOCAL_NED, the room's frame taken as the navigation frame (its yaw fused,
+the compass off: docs/indoors.md), and ArduPilot LOCAL_FRD (it aligns the pose's yaw
+to its own).  Otherwise the message is the same: the room's pose in NED (``room``:
+north, east, down of the room's ENU), the body-to-room quaternion NED/FRD, the velocity
+in the body frame (child BODY_FRD), angular rates unknown
 (NaN), covariances unknown (NaN: the autopilot's own noise parameters, VISO_POS_M_NSE /
 EKF2_EVP_NOISE, decide), ``estimator_type`` MAV_ESTIMATOR_TYPE_VISION: PX4 hands
 MOCAP to ``vehicle_mocap_odometry``, which EKF2 does not fuse (found on SIH: EKF2 had no
@@ -39,7 +43,10 @@ Without a GPS, ArduPilot's EKF estimates no position until it has an origin
 (SET_GPS_GLOBAL_ORIGIN; the autotest sends it too): ``ExternalNav`` sends the
 configured origin once a second until the autopilot streams LOCAL_POSITION_NED (its
 EKF has a position), and never again after (an EKF that has an origin ignores a new
-one).  Pure: time is an argument; it sends through ``sender.Sender``.
+one).  Not to PX4: EKF2 estimates a local position from vision without one, and takes
+one it is sent, whose magnetic field then disagrees with the compass's (SIH, sent 0, 0:
+"heading estimate not stable", arming refused).  Pure: time is an argument; it sends
+through ``sender.Sender``.
 """
 
 import math
@@ -51,7 +58,11 @@ NAN21 = [math.nan] * 21
 ORIGIN_RETRY = 1.0          #: [s] between SET_GPS_GLOBAL_ORIGIN until a position streams
 
 
-def odometry(pose, time_usec):
+#: ``frame_id`` of each autopilot (see the module docstring)
+POSE_FRAMES = {'ardupilot': mavlink.MAV_FRAME_LOCAL_FRD, 'px4': mavlink.MAV_FRAME_LOCAL_NED}
+
+
+def odometry(pose, time_usec, profile='ardupilot'):
     """Return the ODOMETRY of a ``tracker.TrackerPose`` taken at ``time_usec`` [us]."""
     values = (*pose.position, *pose.q, *pose.velocity)
     if not all(map(math.isfinite, values)):
@@ -61,7 +72,7 @@ def odometry(pose, time_usec):
     v_ned = room.enu_to_ned(pose.velocity)
     vx, vy, vz = room.rotate(room.conjugate(q), v_ned)     # NED -> body FRD
     return mavlink.MAVLink_odometry_message(
-        int(time_usec), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
+        int(time_usec), POSE_FRAMES[profile], mavlink.MAV_FRAME_BODY_FRD,
         north, east, down, list(q), vx, vy, vz, math.nan, math.nan, math.nan,
         NAN21, NAN21, 0, mavlink.MAV_ESTIMATOR_TYPE_VISION, 100)
 
@@ -102,7 +113,7 @@ class ExternalNav:
             return
         self._pending = None
         try:
-            message = odometry(pose, max(0.0, pose.t) * 1e6)
+            message = odometry(pose, max(0.0, pose.t) * 1e6, self.sender.profile)
         except ValueError:          # the tracker refuses what is not finite; never sent
             self.dropped += 1
             return

@@ -227,9 +227,10 @@ TRACKER_PARAMS = (
     ParamSpec('tracker_yaw', 0.0, "tracker_plane room: the plane's +x, counterclockwise from "
               "the room's x [rad]", -math.pi, math.pi, read_only=True),
     ParamSpec('ekf_origin_latitude', 0.0,
-              'sent as the EKF origin (SET_GPS_GLOBAL_ORIGIN) until the autopilot has a '
-              "position: without a GPS ArduPilot's EKF has none; the lab's place gives the "
-              'compass its declination [deg]', -90.0, 90.0, read_only=True),
+              'ardupilot: sent as the EKF origin (SET_GPS_GLOBAL_ORIGIN) until the autopilot '
+              "has a position: without a GPS ArduPilot's EKF has none; the lab's place gives "
+              'the compass its declination (PX4 is sent none) [deg]', -90.0, 90.0,
+              read_only=True),
     ParamSpec('ekf_origin_longitude', 0.0, 'the EKF origin: longitude [deg]', -180.0, 180.0,
               read_only=True),
     ParamSpec('ekf_origin_altitude', 0.0, 'the EKF origin: altitude (AMSL) [m]', -500.0,

@@ -313,3 +313,19 @@ def test_an_autopilot_velocity_that_disagrees_with_the_tracker_is_not_taken():
             assert tel.position.v_north == pytest.approx(0.0, abs=0.01)
             assert sample.vx == pytest.approx(0.0, abs=0.01) and tel.velocity_rejected == 1
     assert bridge.status(now)['tracker_velocity_rejected'] == 1
+
+
+def test_px4_is_sent_no_origin():
+    # EKF2 needs none for vision and takes one it is sent: at 0, 0 SIH refused to arm
+    bridge, link = make(pose_source='tracker', profile='px4')
+    for i in range(40):
+        t = 0.05 * i
+        link.inbox = ([(heartbeat(), ('127.0.0.1', 14550))] if i % 5 == 0 else []) \
+            + telemetry(t)[:1]
+        bridge.poll(t)
+        bridge.set_tracker_pose(t, t - 0.01, (0.0, 0.0, 0.0), LEVEL)
+        bridge.tick(t)
+    assert link.of('ODOMETRY') and not link.of('SET_GPS_GLOBAL_ORIGIN')
+    assert link.of('ODOMETRY')[-1].estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VISION
+    # and the room's frame as its navigation frame (FRD: yaw never aligned, no arming)
+    assert link.of('ODOMETRY')[-1].frame_id == mavlink.MAV_FRAME_LOCAL_NED

@@ -39,8 +39,9 @@ With a tracker (``tracking``, ``pose_source: tracker``): the position and veloci
 are the tracker's in its flight plane (``tracker``, ``on_tracker``), stamped when the
 tracker took them, and LOCAL_POSITION_NED is not used for the pose; the autopilot's
 pitch is corrected by the tracker's (``pitch_correction`` [rad, MAVLink sign], taken
-off: ``tracker.TrackerInput.correction``); the pitch rate stays the autopilot's gyro,
-as in the paper.  The tracker's plane is stored as a
+off: ``tracker.TrackerInput.correction``), and so is every setpoint (``tilt_offset``:
+the autopilot holds its own estimate at it, so the truth would be off by the error);
+the pitch rate stays the autopilot's gyro, as in the paper.  The tracker's plane is stored as a
 NED position about the held heading (north = x cos yaw0 - y sin yaw0, east = x sin
 yaw0 + y cos yaw0), so every view below reads the tracker's x and y through the same
 projection as the autopilot's position.
@@ -306,7 +307,9 @@ class PlaneTelemetry:
         offset's rate follows from model (2)'s x'' = g tan(reference) (the wind's part
         changes slowly).
         """
-        return (self._offset_tilt(self.tilt_along(), self.force[0]),
+        # with a tracker, less the drift of the autopilot's pitch error: it holds its own
+        # estimate at the setpoint, so the truth is off by that error (PX4 SIH: 0.77 deg std)
+        return (self._offset_tilt(self.tilt_along(), self.force[0]) - self.pitch_correction,
                 self.horizontal_drag * math.tan(reference))
 
     def tilt_along(self):

@@ -226,6 +226,9 @@ VEHICLE_PARAMS = (
               'std (0: white) [s]', 0.0, 600.0),
     ParamSpec('horizontal_velocity_noise', 0.0024, 'the same std along and across the plane '
               "(PX4 SIH's EKF: 0.12-0.33 m/s, its vertical 0.09) [m/s]", 0.0, 1.0),
+    ParamSpec('vision_velocity_noise', 0.0024, 'without GPS, on the tracker: the std of the '
+              "horizontal velocity's error (PX4 SIH's EKF2 on vision: 0.05 m/s rms along the "
+              'plane, against 0.25 with its GPS) [m/s]', 0.0, 5.0),
     ParamSpec('position_noise', 0.002, 'std of the telemetry position noise [m]', 0.0, 1.0),
     ParamSpec('horizontal_position_error', 0.0, 'std of a slow error of the horizontal '
               "position, an estimator's wander (PX4 SIH's EKF against its ground truth: "
@@ -307,6 +310,7 @@ class VehicleConfig:
     velocity_noise: float = _DEFAULT['velocity_noise']
     velocity_noise_tc: float = _DEFAULT['velocity_noise_tc']
     horizontal_velocity_noise: float = _DEFAULT['horizontal_velocity_noise']
+    vision_velocity_noise: float = _DEFAULT['vision_velocity_noise']
     position_noise: float = _DEFAULT['position_noise']
     horizontal_position_error: float = _DEFAULT['horizontal_position_error']
     position_error_tc: float = _DEFAULT['position_error_tc']
@@ -653,7 +657,8 @@ class Vehicle:
                 n, e, d = estimate[0] if estimate is not None else (
                     x * c - yc * s, x * s + yc * c, -z)
                 nx, ny, nz = self._velocity_noise(now)
-                vx, vyc, vz = vx + nx, vyc + ny, vz + nz
+                scale = cfg.vision_velocity_noise / max(cfg.horizontal_velocity_noise, 1e-9)
+                vx, vyc, vz = vx + nx * scale, vyc + ny * scale, vz + nz
                 self.link.send(mavlink.MAVLink_local_position_ned_message(
                     boot_ms, n, e, d, vx * c - vyc * s + drift[0],
                     vx * s + vyc * c + drift[1], -vz))

@@ -137,6 +137,7 @@ SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'ahrs_pitch_bias_deg': -1.5, 'ahrs_roll_bias_deg': 0.3,
                 'ahrs_pitch_wander_deg': 0.6, 'ahrs_wander_tc': 10.0,
                 'velocity_noise': 0.09, 'horizontal_velocity_noise': 0.25,
+                'vision_velocity_noise': 0.05,
                 'velocity_noise_tc': 3.5, 'position_noise': 0.005,
                 'horizontal_position_error': 0.0, 'position_error_tc': 4.0,
                 'attitude_noise': 0.0005, 'cross_disturbance': 0.0, 'cross_gust': 0.0}

@@ -45,6 +45,9 @@ from pvtol_sim import batch
 
 CONTROLLERS = ('nested', 'lqr')
 LABELS = {'nested': 'nested saturations (65)', 'lqr': 'LQR baseline, |u2| <= a'}
+#: The map's grid and run length (the robustness subcommand's defaults): eps from -1 to 1
+#: in 81 steps, the initial pitch from -60 to 60 deg in 49, 60 s runs (the paper's).
+MAP_GRID = {'eps': (-1.0, 1.0, 81), 'pitch0_deg': (-60.0, 60.0, 49), 'duration': 60.0}
 CSV_COLUMNS = ('controller', 'epsilon', 'pitch0_deg', 'outcome', 'settle_time_s',
                'fail_time_s', 'max_abs_pitch_deg', 'final_x_m', 'final_z_m', 'final_pitch_deg')
 
@@ -260,17 +263,23 @@ def build_parser():
     p.add_argument('--config', default='paper.yaml',
                    help='ROS 2 params file with the gains (pvtol_controller) and the sim '
                         'settings (pvtol_sim), or a name in config/ (default: paper.yaml)')
-    p.add_argument('--eps-min', type=float, default=-1.0, help='smallest eps (default -1)')
-    p.add_argument('--eps-max', type=float, default=1.0, help='largest eps (default 1)')
-    p.add_argument('--eps-steps', type=int, default=81, help='eps grid points (default 81)')
-    p.add_argument('--pitch0-min-deg', type=float, default=-60.0,
-                   help='smallest initial pitch [deg] (default -60)')
-    p.add_argument('--pitch0-max-deg', type=float, default=60.0,
-                   help='largest initial pitch [deg] (default 60)')
-    p.add_argument('--pitch0-steps', type=int, default=49,
-                   help='initial pitch grid points (default 49)')
-    p.add_argument('--duration', type=float, default=60.0,
-                   help='simulated seconds per run (default 60, the paper scenario)')
+    eps_lo, eps_hi, eps_n = MAP_GRID['eps']
+    p0_lo, p0_hi, p0_n = MAP_GRID['pitch0_deg']
+    p.add_argument('--eps-min', type=float, default=eps_lo,
+                   help=f'smallest eps (default {eps_lo:g})')
+    p.add_argument('--eps-max', type=float, default=eps_hi,
+                   help=f'largest eps (default {eps_hi:g})')
+    p.add_argument('--eps-steps', type=int, default=eps_n,
+                   help=f'eps grid points (default {eps_n})')
+    p.add_argument('--pitch0-min-deg', type=float, default=p0_lo,
+                   help=f'smallest initial pitch [deg] (default {p0_lo:g})')
+    p.add_argument('--pitch0-max-deg', type=float, default=p0_hi,
+                   help=f'largest initial pitch [deg] (default {p0_hi:g})')
+    p.add_argument('--pitch0-steps', type=int, default=p0_n,
+                   help=f'initial pitch grid points (default {p0_n})')
+    p.add_argument('--duration', type=float, default=MAP_GRID['duration'],
+                   help=f'simulated seconds per run (default {MAP_GRID["duration"]:g}, the '
+                        'paper scenario)')
     p.add_argument('--pitch-limit-deg', type=float, default=None,
                    help='|pitch| beyond which a run counts as diverged (default: the '
                         "controller's max_tilt)")
@@ -289,6 +298,12 @@ def build_parser():
                    help='figure path (default out/robustness.png); empty to skip')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     return parser
+
+
+def map_grid():
+    """Return the map's default grid: (eps values, initial pitch values [deg], duration [s])."""
+    return (_grid(*MAP_GRID['eps'], '--eps-*'), _grid(*MAP_GRID['pitch0_deg'], '--pitch0-*'),
+            MAP_GRID['duration'])
 
 
 def _grid(lo, hi, n, what):

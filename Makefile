@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 # with ROS's python instead: python3 -m pytest (see the README).
 RUN := env -u PYTHONPATH $(PY)
 
-.PHONY: demo test bench bench-ros stress lint mutation clean
+.PHONY: demo test bench bench-ros stress lint mutation gains clean
 
 $(STAMP): requirements-dev.txt src/pvtol_control/setup.py src/pvtol_sim/setup.py src/pvtol_bridge/setup.py
 	env -u PYTHONPATH $(PYTHON) -m venv $(VENV)
@@ -43,6 +43,15 @@ bench-ros:
 # every survivor; exits 1 below 95 %.  MODULES=core.py (or several) mutates others.
 mutation: $(STAMP)
 	$(RUN) tools/mutation.py $(MODULES)
+
+# The gain designer (docs/gains.md; about half a minute): the designed files of config/
+# for the paper's model and for ArduCopter SITL's calibrated vehicle, and the trade figure.
+gains: $(STAMP)
+	$(RUN) -m pvtol_control.core.design --quiet --out config/designed_paper.yaml \
+	    --figure out/gains.png
+	$(RUN) -m pvtol_control.core.design --quiet --step 1.0 1.5 --tilt-deg 0 --room 0.15 \
+	    --climb 1.5 --max-pitch-deg 10 --vehicle mavlink_ardupilot_sitl.yaml \
+	    --out config/designed_ardupilot_sitl.yaml
 
 lint: $(STAMP)
 	$(RUN) -m flake8

@@ -92,17 +92,21 @@ class Spec:
     step: tuple = (0.0, 0.15)           #: setpoint relative to the start (x, z) [m]
     climb: float = 1.0                  #: largest climb the thrust range must cover [m]
     delta: float = 1e-3                 #: delta of (56); every margin must be >= delta
+    vehicle: str = ''                   #: the calibration file the gains are flown with
 
     def lines(self):
         """Return the spec as readable lines, for the file's header."""
-        return [f'coupling |eps| <= {self.epsilon:g} (every constraint at this |eps|, '
-                f'margins >= delta = {self.delta:g})',
-                f'largest |pitch| {math.degrees(self.max_pitch):g} deg, thrust/weight in '
-                f'[{self.thrust[0]:g}, {self.thrust[1]:g}] (also on a {self.climb:g} m '
-                'climb)',
-                f'room: |x| excursion <= {self.room:g} m from initial pitch '
-                f'+-{math.degrees(self.tilt):g} deg and a setpoint step of '
-                f'({self.step[0]:g}, {self.step[1]:g}) m']
+        start = (f'initial pitch +-{math.degrees(self.tilt):g} deg' if self.tilt > 0.0
+                 else 'a level start')
+        vehicle = ([f'vehicle: {self.vehicle} (fly with --mavlink-params {self.vehicle})']
+                   if self.vehicle else [])
+        return vehicle + [
+            f'coupling |eps| <= {self.epsilon:g} (every constraint at this |eps|, '
+            f'margins >= delta = {self.delta:g})',
+            f'largest |pitch| {math.degrees(self.max_pitch):g} deg, thrust/weight in '
+            f'[{self.thrust[0]:g}, {self.thrust[1]:g}] (also on a {self.climb:g} m climb)',
+            f'room: |x| excursion <= {self.room:g} m from {start} and a setpoint step '
+            f'of ({self.step[0]:g}, {self.step[1]:g}) m']
 
 
 @dataclass(frozen=True)
@@ -633,7 +637,7 @@ def write_params(path, result, base_path, command):
             f'#   {command}',
             '# Designed for:'] + [f'#   {line}' for line in spec.lines()] + [
         "# Achieved (batch simulator, model (2), the runner's settle bands):",
-        f'#   nominal (eps 0, pitch0 {-math.degrees(spec.tilt):g} deg): settle x '
+        f'#   nominal (eps 0, pitch0 {-math.degrees(spec.tilt) + 0.0:g} deg): settle x '
         f'{_fmt_s(dn.settle_x)}, z {_fmt_s(dn.settle_z)}, |x| excursion '
         f'{dn.excursion:.2f} m, largest |pitch| {math.degrees(dn.max_pitch):.1f} deg',
         f'#   worst over the envelope: settle x {_fmt_s(df.settle_x)}, z '
@@ -685,10 +689,16 @@ def build_parser():
                    help='params file whose timing, guards, start and sim settings the '
                         'design keeps (default paper.yaml); a name in config/ or a path')
     p.add_argument('--epsilon', type=float, default=None,
-                   help='|eps| to tolerate (default: gain_check_epsilon of --base if '
-                        f'nonzero, else {DEFAULT_EPSILON:g})')
+                   help='|eps| to tolerate (default: gain_check_epsilon of --vehicle, else of '
+                        f'--base, if nonzero; else {DEFAULT_EPSILON:g})')
     p.add_argument('--max-pitch-deg', type=float, default=15.0,
-                   help='largest |pitch| allowed [deg] (default 15)')
+                   help='largest |pitch| allowed [deg] (default 15; at most the angle_max '
+                        'of --vehicle)')
+    p.add_argument('--vehicle', default=None,
+                   help="the bridge's calibration file the gains will fly with (a name in "
+                        'config/ or a path): its angle_max caps the largest pitch, its '
+                        "controller section's gain_check_epsilon (if any) is the default "
+                        '|eps|; named in the header')
     p.add_argument('--thrust', type=float, nargs=2, default=(0.8, 1.2), metavar=('MIN', 'MAX'),
                    help='thrust range, u1 = thrust/weight (default 0.8 1.2)')
     p.add_argument('--room', type=float, default=1.5,
@@ -709,13 +719,24 @@ def build_parser():
     return p
 
 
-def spec_from_args(args, base_gains):
-    """Return the Spec of the parsed arguments (defaults from the base file)."""
+def spec_from_args(args, base_gains, vehicle=None):
+    """Return the Spec of the parsed arguments (defaults from the base and vehicle files)."""
+    from pvtol_control.nodes.params import CONTROLLER_PARAMS, NODE_NAME
+    from pvtol_control.nodes.paramspec import load_params_file
     eps = args.epsilon
-    if eps is None:
+    max_pitch = math.radians(args.max_pitch_deg)
+    name = ''
+    if vehicle is not None:
+        name = args.vehicle
+        bridge = load_params_file(vehicle, 'pvtol_bridge')
+        if 'angle_max' in bridge:
+            max_pitch = min(max_pitch, float(bridge['angle_max']))
+        if eps is None:
+            eps = load_params_file(vehicle, NODE_NAME, CONTROLLER_PARAMS)['gain_check_epsilon']
+    if not eps:
         eps = base_gains['gain_check_epsilon'] or DEFAULT_EPSILON
     delta = base_gains['gain_check_delta'] if args.delta is None else args.delta
-    spec = Spec(epsilon=eps, max_pitch=math.radians(args.max_pitch_deg),
+    spec = Spec(epsilon=eps, max_pitch=max_pitch, vehicle=name,
                 thrust=tuple(args.thrust), room=args.room, tilt=math.radians(args.tilt_deg),
                 step=tuple(args.step), climb=args.climb, delta=delta)
     bad = [name for name, v in (('--epsilon', eps), ('--room', args.room),
@@ -737,7 +758,9 @@ def main(argv=None):
     from pvtol_control.nodes.paramspec import load_params_file
     try:
         base = find_config(args.base)
-        spec = spec_from_args(args, load_params_file(base, NODE_NAME, CONTROLLER_PARAMS))
+        vehicle = None if args.vehicle is None else find_config(args.vehicle)
+        spec = spec_from_args(args, load_params_file(base, NODE_NAME, CONTROLLER_PARAMS),
+                              vehicle)
         say = (lambda line: None) if args.quiet else (
             lambda line: print(line, file=sys.stderr))
         result = design(spec, base, log=say)

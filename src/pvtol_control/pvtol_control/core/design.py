@@ -483,7 +483,11 @@ def largest_c(spec, a1, c1):
         else:
             hi = mid
     c = math.floor(lo * 1e4) / 1e4
-    return c if fits(c) else None
+    for _ in range(100):        # the 4-decimal rounding of a, b, d is not monotone in c
+        if fits(c):
+            return c
+        c = round(c - 1e-4, 4)
+    return None
 
 
 def _fraction(lat, spec, a1, c1):

@@ -136,9 +136,10 @@ def sitl_defaults(folder, parm=None, fixes=FIXED):
 
 
 def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.5,
-         duration=95, fixes=FIXED):
+         duration=95, fixes=FIXED, config=None):
     out = tmp_path / f'{mode}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
+              *(('--config', str(find_config(config))) if config else ()),
               '--mavlink-url', 'tcp:127.0.0.1:5760', '--engage' if engage else '--arm',
               '--mavlink-params', str(params or find_config('mavlink_ardupilot_sitl.yaml')),
               '--flight-mode', mode, '--setpoint', '0', str(z),
@@ -397,3 +398,39 @@ def test_arducopter_sitl_the_airborne_start_through_ros2_launch_with_enable_only
     assert result['z_error'] < 0.1
     assert result['failsafe'].startswith('mode changed to LOITER')
     assert result['modes_asked'] == 0 and result['mode'] == 'LOITER'
+
+
+# ------------------------------------------------------ the designed gains (issue 27)
+
+DESIGNED = 'designed_ardupilot_sitl.yaml'
+WIND_AHEAD = {'SIM_WIND_T': 1, 'SIM_WIND_SPD': 3, 'SIM_WIND_DIR': WIND_FROM['ahead']}
+
+
+@pytest.mark.parametrize('mode, wind', [('stabilize', 0), ('acro', 0), ('stabilize', 3),
+                                        ('acro', 3)])
+def test_arducopter_sitl_designed_gains_climb_and_step_fast(mode, wind, tmp_path):
+    """
+    The designer's gains for this vehicle (config/designed_ardupilot_sitl.yaml), flown.
+
+    The same flight as above with ``--config designed_ardupilot_sitl.yaml`` beside the
+    calibration, judged in SITL's truth (SIM_STATE, ``sitl_truth.py``): the climb within
+    0.1 m of 1.5 m in 12 s after the lift-off, the +1 m step within 0.1 m in 10 s, at most
+    0.15 m past either; and issue 8's figures (issue 16's in 3 m/s of wind) as before.
+    """
+    import sitl_truth
+    truth = tmp_path / 'truth.jsonl'
+    beside = [sys.executable, str(Path(__file__).resolve().parent / 'sitl_truth.py'),
+              str(truth), '170']
+    parm = _parm_with(tmp_path, WIND_AHEAD) if wind else None
+    summary, rows = _fly(mode, tmp_path, parm=parm, beside=beside, config=DESIGNED)
+    judged = sitl_truth.climb_and_step(rows, truth, 1.5, STEP[:2])
+    if wind:
+        figures, bounds = wind_figures(rows, (0.0, 1.5), (STEP,), wind=3.0), WIND_BOUNDS
+    else:
+        figures, bounds = flight_figures(rows, (0.0, 1.5), (STEP,)), BOUNDS
+    _report(f'designed gains, {mode.upper()}' + (f', {wind} m/s from ahead' if wind else ''),
+            figures)
+    print('  in the truth:', {k: round(v, 3) for k, v in judged.items()})
+    assert judged, 'no lift-off in the truth or the rows'
+    assert not failures(judged, sitl_truth.BOUNDS), failures(judged, sitl_truth.BOUNDS)
+    assert not failures(figures, bounds), failures(figures, bounds)

@@ -83,6 +83,10 @@ GRAVITY = 9.80665
 #: [m] a range sensor's height further than this from the position's is not believed (a
 #: stuck sensor must not hold a climbing vehicle in the ground band; EKF2 was 0.7 m off)
 RANGE_AGREEMENT = 1.0
+#: The arrest hands over once the estimate moved less than this fraction of itself over
+#: the last SETTLED_WINDOW [s] (with the climb stopped).
+SETTLED = 0.002
+SETTLED_WINDOW = 1.0
 
 
 @dataclass(frozen=True)
@@ -141,6 +145,7 @@ class HoverEstimator:
         self.phase = 'idle'          #: idle, search, air, fixed
         self.arresting = False       #: lifted off or started in the air: stopping the climb
         self._arrest_since = None
+        self._trace = deque()        #: (time, hover) during the arrest, the last window
         self.frozen = ''             #: why b is not being updated ('' when learning)
         self._x = [0.0, 1.0 / seed]
         self._p = [[1.0, 0.0], [0.0, 0.0]]
@@ -190,8 +195,11 @@ class HoverEstimator:
         lift-off or a start in the air, the climb the search (or the pilot) leaves
         (SITL leaps to over 1 m/s out of its ground zone; the paper's soft altitude
         law would overshoot metres) is stopped first, ``1 - arrest_gain vz / g``,
-        until |vz| < 0.1 m/s with the estimate settled (std below 0.5 % of hover; at
-        least 1 s, at most 8 s); then
+        until |vz| < 0.1 m/s with the estimate settled (it moved less than
+        ``SETTLED`` of hover over the last ``SETTLED_WINDOW``; at least 1 s, at most 8 s;
+        the filter's own std cannot tell: its steady state, set by the drift it assumes,
+        is about 3 % of hover, and a rule that asked for 0.5 % held every arrest for the
+        8 s, ArduCopter SITL's too); then
         the controller's u1, plus ``vertical_drag vz / g`` so that the rotors' drag on
         the climb does not reach model (2), which has none.
         """
@@ -204,14 +212,24 @@ class HoverEstimator:
             if self._arrest_since is None:
                 self._arrest_since = now
             held = now - self._arrest_since
-            if (abs(vz) < 0.1 and held > 1.0 and self.std() < 0.005 * self.hover(now)) \
-                    or held > 8.0:
+            self._trace.append((now, self.hover(now)))
+            if (abs(vz) < 0.1 and held > 1.0 and self._steady(now)) or held > 8.0:
                 self.arresting = False
             else:
                 return min(1.1, max(0.7, 1.0 - cfg.arrest_gain * vz / GRAVITY))
         if cfg.drag_compensation:
             return u1 + cfg.vertical_drag * max(-3.0, min(3.0, vz)) / GRAVITY
         return u1
+
+    def _steady(self, now):
+        """Whether the estimate moved less than SETTLED of itself over the last window."""
+        trace = self._trace
+        while len(trace) > 1 and trace[1][0] <= now - SETTLED_WINDOW:
+            trace.popleft()
+        if not trace or trace[0][0] > now - SETTLED_WINDOW:
+            return False                # not a window's worth of the arrest yet
+        values = [h for _, h in trace]
+        return max(values) - min(values) < SETTLED * values[-1]
 
     def std(self):
         """Return the standard deviation of the hover estimate (0 when not estimating)."""
@@ -250,6 +268,7 @@ class HoverEstimator:
             return
         self._begin_filter(seed, vz)
         self.arresting, self._arrest_since = True, None    # the pilot's climb or sink
+        self._trace.clear()
 
     def stop(self):
         """Stop estimating (the bridge stopped driving)."""
@@ -308,6 +327,7 @@ class HoverEstimator:
             if self.phase == 'search':
                 self._begin_filter(self.hover(now), vz)
                 self.arresting, self._arrest_since = True, None
+                self._trace.clear()
                 self._t = now
                 self.frozen = ''
                 return

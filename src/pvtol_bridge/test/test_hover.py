@@ -372,3 +372,30 @@ def test_bad_settings_are_refused_with_the_reason():
         HoverConfig(ground_band=0.3, liftoff_height=0.25)
     with pytest.raises(ValueError, match='thrust_delay'):
         HoverConfig(thrust_delay=-0.1)
+
+
+@pytest.mark.parametrize('seed_error', [0.95, 1.0, 1.05])
+def test_the_arrest_hands_over_once_the_estimate_is_steady_not_after_its_8_s(seed_error):
+    # The filter's own std settles near 3 % of hover (its assumed drift), so a rule on it
+    # held every arrest for the 8 s cap (ArduCopter SITL: 8.4 s at 0.9 m after each
+    # lift-off): the hand-over goes by the estimate standing still instead.
+    true_hover = 0.36
+    seed = true_hover * seed_error
+    est = HoverEstimator(HoverConfig(vertical_drag=0.3), seed)
+    z, vz, dt, t = 2.0, 0.3, 0.02, 0.0
+    est.start(t, seed, False, z, vz)
+    assert est.std() > 0.02 * est.hover(t)
+    handed = None
+    while handed is None and t < 10.0:
+        k = est.hover(t) * est.thrust(t, 1.02, vz)
+        est.command(t, k)
+        vz += (G * (k / true_hover - 1.0) - 0.3 * vz) * dt
+        z += vz * dt
+        t += dt
+        est.measure(t, z, vz, 0.0)
+        if not est.arresting:
+            handed = (t, vz, est.hover(t))
+    assert handed is not None and 1.0 < handed[0] < 3.0
+    assert abs(handed[1]) < 0.1
+    assert handed[2] == pytest.approx(true_hover, rel=0.005)
+    assert est.std() > 0.005 * handed[2]         # what the old rule waited for, in vain

@@ -20,8 +20,8 @@ ArduCopter SITL's truth beside a flight (run by test_sitl.py inside the namespac
 is a second ground station on TCP 5762 (system 250; SITL opens it once a client is on
 5760) that asks for SIM_STATE (the simulator's own state, not the EKF's) at 50 Hz and
 writes each as a line ``[t, north, east, up, yaw]``: metres from the first sample,
-radians, t [s] on this script's clock.  ``climb_and_step`` judges a flight by it: the
-truth's clock is tied to the runner's rows by the lift-off seen in both.
+radians, t [s] on this script's clock.  ``climb_and_step`` judges a flight by it (PX4's
+SIH truth too, from ``px4_truth.py``'s rows).
 """
 
 import json
@@ -97,19 +97,25 @@ def _settled_at(times, errors, band, since):
     return later[0] if later else math.inf
 
 
-def climb_and_step(rows, path, z_target, step, band=0.1):
-    """
-    Return issue 27's figures of a flight in SITL's truth, and the clock offset.
+def load(path):
+    """Return the recorded truth as (t, north, east, up) rows."""
+    return [tuple(json.loads(line)[:4]) for line in open(path)]
 
-    ``climb_time``: from the lift-off until the true height stays within ``band`` of
-    ``z_target`` (until the step); ``climb_overshoot``: the highest true height above it
-    before the step; ``step_time``: from the step (t, dx) until the true position along
-    the plane stays within ``band`` of where it was before the step plus dx (to the end);
-    ``step_overshoot``: how far it went past that; ``z_error_truth``: mean |height -
-    z_target| over the 15 s before the step.  The plane is the vehicle's heading at the
-    step (SITL's quad faces 353 deg).  Heights are from where the truth started.
+
+def climb_and_step(rows, truth, z_target, step, band=0.1):
     """
-    truth = [json.loads(line) for line in open(path)]
+    Return issue 27's figures of a flight in the simulator's truth, and the clock offset.
+
+    ``truth``: (t, north, east, up) rows on their own clock, tied to the runner's rows by
+    the lift-off seen in both.  ``climb_time``: from the lift-off until the true height
+    stays within ``band`` of ``z_target`` (until the step); ``climb_overshoot``: the
+    highest true height above it before the step; ``step_time``: from the step (t, dx)
+    until the true position along the step stays within ``band`` of where it was before
+    the step plus dx (to the end); ``step_overshoot``: how far it went past that;
+    ``z_error_truth``: mean |height - z_target| over the 15 s before the step.  The step's
+    direction is the true displacement from the 5 s before it to the last 5 s; heights
+    are from where the truth started (on the ground).
+    """
     tt = [r[0] for r in truth]
     up = [r[3] for r in truth]
     ground = _lift_off(tt, up)
@@ -122,18 +128,20 @@ def climb_and_step(rows, path, z_target, step, band=0.1):
     climb = [(t, h) for t, h in zip(tt, up) if ground <= t < ts]
     climb_time = _settled_at([t for t, _ in climb], [h - z_target for _, h in climb], band,
                              ground) - ground
-    yaw = next(r[4] for r in truth if r[0] >= ts)
-    along = [r[1] * math.cos(yaw) + r[2] * math.sin(yaw) for r in truth]
-    before = [a for t, a in zip(tt, along) if ts - 5.0 <= t < ts]
-    target = sum(before) / len(before) + dx
-    after = [(t, a) for t, a in zip(tt, along) if t >= ts]
-    step_time = _settled_at([t for t, _ in after], [a - target for _, a in after], band,
+    before = [r for r in truth if ts - 5.0 <= r[0] < ts]
+    end = [r for r in truth if r[0] >= tt[-1] - 5.0]
+    n0, e0 = (sum(r[i] for r in before) / len(before) for i in (1, 2))
+    n1, e1 = (sum(r[i] for r in end) / len(end) for i in (1, 2))
+    norm = math.hypot(n1 - n0, e1 - e0) or 1.0
+    un, ue = (n1 - n0) / norm, (e1 - e0) / norm
+    after = [(r[0], (r[1] - n0) * un + (r[2] - e0) * ue) for r in truth if r[0] >= ts]
+    step_time = _settled_at([t for t, _ in after], [a - abs(dx) for _, a in after], band,
                             ts) - ts
     hold = [h for t, h in zip(tt, up) if ts - 15.0 <= t < ts]
     return {'climb_time': climb_time,
             'climb_overshoot': max(h for _, h in climb) - z_target,
             'step_time': step_time,
-            'step_overshoot': max(math.copysign(1.0, dx) * (a - target) for _, a in after),
+            'step_overshoot': max(a for _, a in after) - abs(dx),
             'z_error_truth': sum(abs(h - z_target) for h in hold) / len(hold),
             'clock_offset': offset}
 

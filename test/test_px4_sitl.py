@@ -116,9 +116,10 @@ def _params(tmp_path, **changes):
     return path
 
 
-def _fly(name, tmp_path, mode='stabilize', px4_params=None, **changes):
+def _fly(name, tmp_path, mode='stabilize', px4_params=None, config=None, **changes):
     out = tmp_path / f'{name}.csv'
     runner = [sys.executable, '-m', 'pvtol_sim', '--backend', 'mavlink',
+              *(('--config', str(find_config(config))) if config else ()),
               '--mavlink-url', 'udpin:127.0.0.1:14550', '--arm',
               '--mavlink-params', str(_params(tmp_path, **changes)), '--flight-mode', mode,
               '--from-rest', '--setpoint', '0', '1.5',
@@ -277,3 +278,27 @@ def test_px4_sitl_stabilized_through_ros2_launch(tmp_path):
     assert result['rows'] > 95 * 20 * 0.9            # ~mavlink_out at 20 Hz
     assert 'Failsafe activated' not in log
     assert not failures(figures), failures(figures)
+
+
+def test_px4_sitl_stabilized_climbs_fast_with_the_designed_gains(tmp_path):
+    """
+    The designer's gains for a level start and a 1.5 m climb (issue 27), on PX4 SIH.
+
+    config/designed_ardupilot_sitl.yaml: designed for ArduCopter SITL's vehicle, whose
+    room and climb are this flight's too (its angle_max, 30 deg, does not bind: the
+    largest pitch asked is 10 deg); the bridge's PX4 calibration beside it.  Judged in
+    SIH's truth: the climb within 0.1 m of 1.5 m at most 15 s after the lift-off.
+    """
+    import sitl_truth
+    summary, rows, log, truth = _fly('designed', tmp_path, 'stabilize',
+                                     config='designed_ardupilot_sitl.yaml')
+    figures = flight_figures(rows, (0.0, 1.5), (STEP,))
+    _report('STABILIZED, designed gains', figures)
+    recorded = [json.loads(line) for line in open(truth)]
+    judged = sitl_truth.climb_and_step(rows, [r[1:5] for r in recorded if r[0] == 'T'],
+                                       1.5, STEP[:2])
+    print('  in SIH truth:', {k: round(v, 3) for k, v in judged.items()})
+    print('  issue 17 bounds missed:', failures(figures) or 'none')
+    assert judged, 'no lift-off in the truth or the rows'
+    assert judged['climb_time'] <= 15.0, judged
+    assert judged['climb_overshoot'] <= 0.15, judged

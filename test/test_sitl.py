@@ -423,7 +423,7 @@ def test_arducopter_sitl_designed_gains_climb_and_step_fast(mode, wind, tmp_path
               str(truth), '170']
     parm = _parm_with(tmp_path, WIND_AHEAD) if wind else None
     summary, rows = _fly(mode, tmp_path, parm=parm, beside=beside, config=DESIGNED)
-    judged = sitl_truth.climb_and_step(rows, truth, 1.5, STEP[:2])
+    judged = sitl_truth.climb_and_step(rows, sitl_truth.load(truth), 1.5, STEP[:2])
     if wind:
         figures, bounds = wind_figures(rows, (0.0, 1.5), (STEP,), wind=3.0), WIND_BOUNDS
     else:

@@ -108,7 +108,8 @@ def climb_and_step(rows, truth, z_target, step, band=0.1):
 
     ``truth``: (t, north, east, up) rows on their own clock, tied to the runner's rows by
     the lift-off seen in both.  ``climb_time``: from the lift-off until the true height
-    stays within ``band`` of ``z_target`` (until the step); ``climb_overshoot``: the
+    stays within ``band`` of ``z_target`` (until the step), ``climb_reached`` until it
+    first gets there; ``climb_overshoot``: the
     highest true height above it before the step; ``step_time``: from the step (t, dx)
     until the true position along the step stays within ``band`` of where it was before
     the step plus dx (to the end); ``step_overshoot``: how far it went past that;
@@ -138,7 +139,9 @@ def climb_and_step(rows, truth, z_target, step, band=0.1):
     step_time = _settled_at([t for t, _ in after], [a - abs(dx) for _, a in after], band,
                             ts) - ts
     hold = [h for t, h in zip(tt, up) if ts - 15.0 <= t < ts]
+    reach = next((t for t, h in climb if abs(h - z_target) <= band), math.inf) - ground
     return {'climb_time': climb_time,
+            'climb_reached': reach,
             'climb_overshoot': max(h for _, h in climb) - z_target,
             'step_time': step_time,
             'step_overshoot': max(a for _, a in after) - abs(dx),

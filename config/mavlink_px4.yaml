@@ -30,7 +30,10 @@
     # (SIH: 0.09 m/s rms vertically), so the hover estimate walks slower
     # PX4 SIH's EKF2 velocity was off by 0.3 m/s rms (against SIH's ground truth), its
     # position's slope over 0.5 s by 0.07: the wind estimate and the out-of-plane hold
-    # use that slope (velocity_window)
+    # use that slope (velocity_window).  On a tracker (pose_source: tracker) EKF2 on vision
+    # was off by 0.05 m/s rms, yet its slow error still made the hold wander (SIH: x std
+    # 0.26-0.30 m on it, 0.07-0.09 on the tracker's slope): the slope (tracker_velocity)
+    tracker_velocity: slope
     hover_search_start: 0.9
     hover_search_rate: 0.05
     hover_drift: 0.01

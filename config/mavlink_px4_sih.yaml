@@ -29,6 +29,7 @@
     hover_drift: 0.01
     wind_drift: 0.5
     velocity_window: 0.5
+    tracker_velocity: slope       # on a tracker: EKF2's velocity made SIH's hold wander
     throttle_min: 1100
     throttle_max: 1900
     throttle_dead_zone: 30

@@ -208,11 +208,11 @@ class Bridge:
                 if v['tracker_plane'] == 'room' else None
             self.tracker = TrackerInput(config.tracker_timeout, config.estimate_jump_limit,
                                         v['tracker_velocity_window'], plane,
-                                        v['tracker_origin_z'], v['tracker_cross_window'])
+                                        v['tracker_origin_z'], v['tracker_cross_window'],
+                                        v['tracker_pitch_time'])
             self.adapter.telemetry.tracking = True
             self.adapter.telemetry.autopilot_velocity = v['tracker_velocity'] == 'autopilot'
             self.adapter.telemetry.velocity_tolerance = v['tracker_velocity_tolerance']
-        self._aligned_at = None         #: the last ATTITUDE the tracker's pitch was aligned by
         #: the position against its velocity: a watchdog (``consistency``)
         self.estimate = EstimateCheck(config.estimate_jump_limit)
         self.sender = Sender(link, config.profile)
@@ -484,9 +484,10 @@ class Bridge:
             if msg.type != mavlink.MAV_TYPE_GCS:
                 self._heartbeat(msg, now)
         elif kind == 'ATTITUDE':
-            if self.tracker is not None:
-                self._align_tracker(now, msg.pitch)
-            return self.adapter.telemetry.on_attitude(now, msg)
+            sample = self.adapter.telemetry.on_attitude(now, msg)
+            if self.tracker is not None and sample is not None:
+                self._align_tracker(sample.t, msg.pitch)
+            return sample
         elif kind == 'LOCAL_POSITION_NED':
             self.position_count += 1
             self.last_position = (msg.vx, msg.vy, msg.vz)
@@ -510,12 +511,10 @@ class Bridge:
             self.sticks.observe(msg, now)   # what the stick path reads of the autopilot
         return None
 
-    def _align_tracker(self, now, pitch):
+    def _align_tracker(self, taken, pitch):
         """Correct the autopilot's pitch by the tracker's (``tracker``: a complementary filter)."""
-        last, self._aligned_at = self._aligned_at, now
-        if last is not None and self.tracker.fresh(now):
-            self.adapter.telemetry.pitch_correction = self.tracker.compare(
-                now - last, pitch, self.state in (State.DRIVING, State.LANDING))
+        self.adapter.telemetry.pitch_correction = self.tracker.compare(
+            taken, pitch, self.state in (State.DRIVING, State.LANDING))
 
     def _heartbeat(self, msg, now):
         self.last_heartbeat_rx = now

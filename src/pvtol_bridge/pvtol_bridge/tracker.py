@@ -39,8 +39,11 @@ clock) and:
   through the pose at the first enable, along its heading, z from the room's floor
   plus ``origin_up``;
 - corrects the autopilot's pitch by the tracker's (``correction``): a complementary
-  filter.  The difference of the two pitches, low-passed with OFFSET_TIME
-  (``difference``), is the autopilot's error at low frequency; at high frequency the
+  filter.  The difference of the two pitches at the moment the tracker took its pose
+  (the autopilot's interpolated there: at 12 deg/s the 20-30 ms between them would be
+  0.3 deg), low-passed with ``pitch_time`` (``difference``), is the autopilot's error at
+  low frequency (PX4 SIH's EKF2 pitch swung 0.5-1.4 degrees over 10-20 s: a 2 s
+  low-pass left 0.84 of such a swing, 0.5 s a fifth); at high frequency the
   autopilot's pitch (its gyro's) is kept, since a tracker's attitude is noisy (a mocap
   body's angle noise is its marker noise over their spacing).  The tracker's markers
   and the autopilot's IMU need not agree about level: what the difference is while
@@ -59,7 +62,7 @@ from typing import NamedTuple
 
 from pvtol_bridge import room
 
-OFFSET_TIME = 2.0       #: [s] time constant of the pitch offset's average
+HISTORY = 0.5           #: [s] of the autopilot's pitch kept to pair with the tracker's
 MAX_LATENCY = 1.0       #: [s] a sample older than this on arrival is refused
 
 
@@ -83,11 +86,14 @@ class TrackerInput:
     """The tracker's samples, checked, in the flight plane; see the module docstring."""
 
     def __init__(self, timeout=0.3, jump_limit=1.0, velocity_window=0.5, plane=None,
-                 origin_up=0.0, cross_window=0.2):
+                 origin_up=0.0, cross_window=0.2, pitch_time=0.5):
         self.timeout = timeout
         self.jump_limit = jump_limit
         self.velocity_window = velocity_window
         self.cross_window = cross_window
+        self.pitch_time = pitch_time         #: [s] the correction's low-pass
+        self._pitches = deque()              #: (taken, autopilot pitch) of HISTORY s
+        self._compared = None                #: the tracker sample compared last
         self.fixed_plane = plane             #: room.Plane from parameters, or None: at enable
         self.origin_up = origin_up
         self.plane = plane                   #: the plane in force (None until held)
@@ -175,22 +181,40 @@ class TrackerInput:
         return tuple(sum((s[0] - mean_t) * (s[k] - sum(r[k] for r in track) / n)
                          for s in track) / var for k in (1, 2, 3))
 
-    def compare(self, dt, autopilot_pitch, driving):
+    def compare(self, taken, autopilot_pitch, driving):
         """
-        Take an ATTITUDE's pitch [rad, MAVLink sign], ``dt`` [s] after the last; see above.
+        Take an ATTITUDE's pitch [rad, MAVLink sign] taken at ``taken``; see above.
 
         Return the correction to take off the autopilot's pitch [rad].  ``driving``:
-        the bias is frozen.
+        the bias is frozen.  Each tracker sample is compared once, with the autopilot's
+        pitch interpolated at its time.
         """
-        if self.last is not None and math.isfinite(autopilot_pitch):
-            difference = autopilot_pitch - self.pitch_nose()
-            if self.difference is None:
-                self.difference = difference
-            else:
-                k = min(1.0, max(0.0, dt) / OFFSET_TIME)
-                self.difference += k * (difference - self.difference)
-            if not driving or self.bias is None:
-                self.bias = self.difference
+        if not (math.isfinite(autopilot_pitch) and math.isfinite(taken)):
+            return self.correction
+        pitches = self._pitches
+        if pitches and taken <= pitches[-1][0]:
+            return self.correction          # not newer: out of order
+        pitches.append((taken, autopilot_pitch))
+        while pitches[0][0] < taken - HISTORY:
+            pitches.popleft()
+        last = self.last
+        if last is None or last is self._compared or not pitches[0][0] <= last.t <= taken:
+            return self.correction
+        before = max((p for p in pitches if p[0] <= last.t), key=lambda p: p[0])
+        after = min((p for p in pitches if p[0] >= last.t), key=lambda p: p[0])
+        span = after[0] - before[0]
+        ap = before[1] if span <= 0.0 else \
+            before[1] + (after[1] - before[1]) * (last.t - before[0]) / span
+        dt = 0.0 if self._compared is None else last.t - self._compared.t
+        self._compared = last
+        difference = ap - self.pitch_nose()
+        if self.difference is None:
+            self.difference = difference
+        else:
+            k = min(1.0, max(0.0, dt) / self.pitch_time)
+            self.difference += k * (difference - self.difference)
+        if not driving or self.bias is None:
+            self.bias = self.difference
         return self.correction
 
     @property

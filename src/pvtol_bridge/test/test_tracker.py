@@ -160,17 +160,36 @@ def test_the_plane_at_enable_runs_along_the_heading_through_the_pose():
 
 
 def test_the_autopilots_pitch_drift_in_flight_is_corrected_by_the_trackers():
-    tracker = TrackerInput(plane=room.Plane())
+    tracker = TrackerInput(plane=room.Plane(), pitch_time=0.5)
     q = pitch_q(math.radians(2.0))             # markers 2 deg nose down of the IMU's level
-    tracker.on_pose(1.0, 0.99, (0.0, 0.0, 0.0), q)
-    for _ in range(100):                        # not driving, the autopilot says level: 5 s
-        assert tracker.compare(0.05, 0.0, driving=False) == 0.0     # a bias, not an error
+
+    def fly(seconds, t0, ap_pitch, driving):
+        out = []
+        for i in range(int(seconds * 100)):    # the tracker at 100 Hz, ATTITUDE at 50 Hz
+            t = t0 + i / 100
+            tracker.on_pose(t + 0.015, t, (0.0, 0.0, 0.0), q)
+            if i % 2:
+                out.append(tracker.compare(t + 0.004, ap_pitch(t + 0.004), driving))
+        return out
+    assert fly(5.0, 0.0, lambda t: 0.0, False)[-1] == 0.0     # a bias, not an error
     assert math.degrees(tracker.bias) == pytest.approx(2.0, abs=0.01)
-    drift = math.radians(0.5)                   # in flight its estimate drifts 0.5 deg up
-    corrections = [tracker.compare(0.05, drift, driving=True) for _ in range(200)]
-    assert corrections[0] == pytest.approx(drift * 0.05 / 2.0, rel=0.01)   # low-passed, 2 s
-    assert corrections[-1] == pytest.approx(drift * (1 - math.exp(-5.0)), rel=1e-3)   # 10 s
-    assert tracker.compare(0.05, math.nan, driving=True) == corrections[-1]     # not taken
+    drift = math.radians(0.5)                  # in flight its estimate drifts 0.5 deg up
+    corrections = fly(5.0, 5.0, lambda t: drift, True)
+    assert 0.0 < corrections[0] < 0.05 * drift            # low-passed: 0.04 of it a sample
+    assert corrections[-1] == pytest.approx(drift, rel=1e-3)
+    assert tracker.compare(20.0, math.nan, True) == corrections[-1]        # not taken
+
+
+def test_the_pitches_are_compared_at_the_trackers_moment():
+    # pitching at 12 deg/s, the tracker's pose 25 ms older than the ATTITUDE: compared
+    # at the same moment there is no difference; unpaired it would read 0.3 deg
+    tracker = TrackerInput(plane=room.Plane(), pitch_time=0.5)
+    rate = math.radians(12.0)
+    for i in range(200):
+        t = i / 100
+        tracker.on_pose(t + 0.025, t, (0.0, 0.0, 0.0), pitch_q(-rate * t))    # nose up
+        tracker.compare(t + 0.025, rate * (t + 0.025), driving=False)
+    assert math.degrees(tracker.difference) == pytest.approx(0.0, abs=0.01)
 
 
 # ------------------------------------------------------------- into the autopilot

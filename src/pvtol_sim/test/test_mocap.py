@@ -99,10 +99,10 @@ def test_sim_state_and_hil_state_quaternion_become_metres_from_the_first_sample(
     assert hil.last[3] == pytest.approx((-0.5, 1.0, -0.2))
 
 
-def odometry(frame=20, child=12, x=1.0, q=LEVEL, vx=0.5):
+def odometry(frame=20, child=12, x=1.0, q=LEVEL, vx=0.5, estimator=2):
     return mavlink.MAVLink_odometry_message(
         0, frame, child, x, 2.0, -3.0, list(q), vx, 0.0, 0.0, 0.0, 0.0, 0.0,
-        [math.nan] * 21, [math.nan] * 21, 0, 6, 100)
+        [math.nan] * 21, [math.nan] * 21, 0, estimator, 100)
 
 
 def origin():
@@ -126,6 +126,10 @@ def test_ardupilot_takes_only_local_frd_and_body_frd_and_needs_an_origin():
 
 def test_px4_takes_ned_and_frd_poses_without_an_origin_and_nothing_not_finite():
     vision = VisionInput('px4', True, gps=False)
+    vision.on_odometry(1.0, odometry(frame=1, child=1, estimator=6))   # MOCAP: not EKF2's
+    assert vision.estimate(1.0) is None and vision.ignored == 1
+    assert vision.dead_reckoning(3.0, 1.0) == pytest.approx((0.2, -0.1))   # and it runs away
+    vision.ignored = 0
     vision.on_odometry(1.0, odometry(frame=1, child=1))
     assert vision.estimate(1.0) is not None and vision.ignored == 0
     vision.on_odometry(1.1, odometry(x=math.nan))

@@ -208,7 +208,7 @@ TRACKER_PARAMS = (
     ParamSpec('tracker_velocity_window', 0.5,
               "the velocity along the plane and up is the slope of the tracker's position "
               'over this window (the hover and wind estimates) [s]', 0.02, 2.0),
-    ParamSpec('tracker_pitch_time', 0.5,
+    ParamSpec('tracker_pitch_time', 2.0,
               "the autopilot's pitch is corrected by the tracker's below this time constant "
               "(the autopilot's error at low frequency; PX4 SIH's swung 0.5-1.4 deg over "
               '10-20 s) [s]', 0.05, 10.0, read_only=True),

@@ -86,7 +86,7 @@ class TrackerInput:
     """The tracker's samples, checked, in the flight plane; see the module docstring."""
 
     def __init__(self, timeout=0.3, jump_limit=1.0, velocity_window=0.5, plane=None,
-                 origin_up=0.0, cross_window=0.2, pitch_time=0.5):
+                 origin_up=0.0, cross_window=0.2, pitch_time=2.0):
         self.timeout = timeout
         self.jump_limit = jump_limit
         self.velocity_window = velocity_window

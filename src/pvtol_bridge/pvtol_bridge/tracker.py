@@ -41,9 +41,10 @@ clock) and:
 - corrects the autopilot's pitch by the tracker's (``correction``): a complementary
   filter.  The difference of the two pitches at the moment the tracker took its pose
   (the autopilot's interpolated there: at 12 deg/s the 20-30 ms between them would be
-  0.3 deg), low-passed with ``pitch_time`` (``difference``), is the autopilot's error at
-  low frequency (PX4 SIH's EKF2 pitch swung 0.5-1.4 degrees over 10-20 s: a 2 s
-  low-pass left 0.84 of such a swing, 0.5 s a fifth); at high frequency the
+  0.3 deg), low-passed with ``pitch_time`` (``difference``, 2 s), is the autopilot's
+  error at low frequency (PX4 SIH's EKF2 pitch swung 0.5-1.4 degrees over 10-20 s; a
+  2 s low-pass leaves much of such a swing, yet 0.5 s flew worse on SIH, x std 0.26 m
+  against 0.07-0.09 at 2 s); at high frequency the
   autopilot's pitch (its gyro's) is kept, since a tracker's attitude is noisy (a mocap
   body's angle noise is its marker noise over their spacing).  The tracker's markers
   and the autopilot's IMU need not agree about level: what the difference is while

@@ -78,6 +78,7 @@ from pvtol_bridge import modes
 from pvtol_bridge.attitude import ANGLE
 from pvtol_bridge.interface import CommandPath
 from pvtol_bridge.manual_control import manual_control
+from pvtol_bridge.room import euler_from_quaternion, quaternion_from_euler  # noqa: F401
 from pvtol_bridge.sender import mavlink, Sent
 
 RATES_IGNORE = 0b0000111      #: body roll, pitch and yaw rates ignored
@@ -99,24 +100,6 @@ class AttitudeTarget(NamedTuple):
     body_pitch_rate: float
     body_yaw_rate: float
     thrust: float
-
-
-def quaternion_from_euler(roll, pitch, yaw):
-    """Return (w, x, y, z) of the rotation yaw, then pitch, then roll (ArduPilot's order)."""
-    cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
-    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
-    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
-def euler_from_quaternion(q):
-    """Return (roll, pitch, yaw) of a unit quaternion (w, x, y, z); the inverse of the above."""
-    w, x, y, z = q
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 def _thrust(thrust):

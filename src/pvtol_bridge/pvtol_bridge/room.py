@@ -106,7 +106,16 @@ def conjugate(q):
     return (q[0], -q[1], -q[2], -q[3])
 
 
-def euler_ned(q):
+def quaternion_from_euler(roll, pitch, yaw):
+    """Return the NED/FRD (w, x, y, z) of yaw, then pitch, then roll (MAVLink's order)."""
+    cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
+    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
+    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def euler_from_quaternion(q):
     """Return (roll, pitch, yaw) [rad] of a NED/FRD quaternion: MAVLink's ATTITUDE angles."""
     w, x, y, z = q
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))

@@ -228,7 +228,7 @@ class TrackerInput:
     def pitch_nose(self):
         """Return the tracker's pitch along the vehicle's nose [rad, MAVLink: nose up +]."""
         q = room.enu_flu_to_ned_frd(self.last.q)
-        return room.euler_ned(q)[1]
+        return room.euler_from_quaternion(q)[1]
 
     def hold_plane(self):
         """Fix the plane through the present pose (``plane: enable``), once; return it."""

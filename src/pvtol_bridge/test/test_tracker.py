@@ -60,7 +60,8 @@ def test_enu_positions_are_ned_swapped_and_down(enu, ned):
 ])
 def test_enu_flu_quaternions_become_mavlinks_ned_frd_angles(q_enu, euler_deg):
     q = room.enu_flu_to_ned_frd(q_enu)
-    assert [math.degrees(a) for a in room.euler_ned(q)] == pytest.approx(euler_deg, abs=1e-9)
+    angles = [math.degrees(a) for a in room.euler_from_quaternion(q)]
+    assert angles == pytest.approx(euler_deg, abs=1e-9)
     back, q_enu = room.ned_frd_to_enu_flu(q), room.normalized(q_enu)
     assert abs(sum(a * b for a, b in zip(back, q_enu))) == pytest.approx(1.0)   # q or -q
 
@@ -69,7 +70,7 @@ def test_a_roll_keeps_its_sign():
     # FLU roll about +x by +15 deg lifts y (left) toward z: the right side down, FRD +15
     a = math.radians(15.0)
     q = room.enu_flu_to_ned_frd((math.cos(a / 2), math.sin(a / 2), 0.0, 0.0))
-    assert math.degrees(room.euler_ned(q)[0]) == pytest.approx(15.0)
+    assert math.degrees(room.euler_from_quaternion(q)[0]) == pytest.approx(15.0)
 
 
 def test_the_plane_along_across_and_tilt():
@@ -203,7 +204,7 @@ def test_odometry_is_ned_frd_with_the_body_velocity():
     assert (msg.frame_id, msg.child_frame_id) == (mavlink.MAV_FRAME_LOCAL_FRD,
                                                   mavlink.MAV_FRAME_BODY_FRD)
     assert (msg.x, msg.y, msg.z) == pytest.approx((0.1, 3.0, -2.0))
-    assert room.euler_ned(msg.q) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    assert room.euler_from_quaternion(msg.q) == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
     assert (msg.vx, msg.vy, msg.vz) == pytest.approx((1.0, 0.0, 0.0), abs=1e-9)   # forward
     assert msg.time_usec == 1500000
     assert all(math.isnan(c) for c in msg.pose_covariance)

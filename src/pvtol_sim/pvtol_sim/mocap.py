@@ -47,15 +47,6 @@ TRUTH_MESSAGES = ('SIM_STATE', 'HIL_STATE_QUATERNION')
 TRUTH_IDS = {'ardupilot': 108, 'px4': 115}
 
 
-def quaternion_ned(roll, pitch, yaw):
-    """Return the NED/FRD quaternion (w, x, y, z) of Euler angles (yaw, then pitch, roll)."""
-    cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
-    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
-    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-
-
 def vehicle_truth(x, z, pitch, y, roll, yaw):
     """
     Return (ENU position, ENU/FLU quaternion) of a plane state: the simulators' truth.
@@ -65,7 +56,7 @@ def vehicle_truth(x, z, pitch, y, roll, yaw):
     """
     c, s = math.cos(yaw), math.sin(yaw)
     ned = (x * c - y * s, x * s + y * c, -z)
-    q = room.ned_frd_to_enu_flu(quaternion_ned(roll, -pitch, yaw))
+    q = room.ned_frd_to_enu_flu(room.quaternion_from_euler(roll, -pitch, yaw))
     return room.ned_to_enu(ned), q
 
 

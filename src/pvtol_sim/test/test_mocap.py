@@ -77,7 +77,7 @@ def test_the_vehicle_truth_is_enu_flu():
 
 def test_sim_state_and_hil_state_quaternion_become_metres_from_the_first_sample():
     truth = mocap.TruthLocal()
-    q = mocap.quaternion_ned(0.0, 0.0, math.pi / 2)            # nose east
+    q = room.quaternion_from_euler(0.0, 0.0, math.pi / 2)            # nose east
     first = mavlink.MAVLink_sim_state_message(
         *q, 0, 0, math.pi / 2, 0, 0, 0, 0, 0, 0, 0.0, 0.0, 584.0, 0, 0, 0.0, 0.0, 0.0,
         -353632610, 1491652300)
@@ -120,7 +120,7 @@ def test_ardupilot_takes_only_local_frd_and_body_frd_and_needs_an_origin():
     assert (n, e, d) == pytest.approx((1.0 + 0.5 * 0.01, 2.0, -3.0))   # carried by its lag
     assert vision.estimate(1.0 + 1.01 - 0.01) is None                    # lost after 1 s
     # a body velocity is turned to NED by the message's quaternion: nose east
-    vision.on_odometry(2.0, odometry(q=mocap.quaternion_ned(0.0, 0.0, math.pi / 2)))
+    vision.on_odometry(2.0, odometry(q=room.quaternion_from_euler(0.0, 0.0, math.pi / 2)))
     assert vision.estimate(2.0)[1] == pytest.approx((0.0, 0.5, 0.0), abs=1e-9)
 
 

@@ -13,7 +13,9 @@
 # limitations under the License.
 
 """
-What the firmware tests share: the private network namespace their firmware needs.
+What the firmware tests share: the private namespace their firmware needs, the CSV.
+
+Reading the runner's CSV of a flight is ``read_rows``.
 
 ArduCopter SITL and PX4 SITL bind their ports on every interface, so ``test_sitl`` and
 ``test_px4_sitl`` start them only inside a private network namespace (``unshare -n``);
@@ -21,8 +23,20 @@ where none can be made they skip, saying why.  Imported by path (the tests run w
 ``--import-mode=importlib``: each puts this folder on ``sys.path`` first).
 """
 
+import csv
 import shutil
 import subprocess
+
+
+def read_rows(path):
+    """Return the columns of the runner's CSV at ``path``: name -> list of floats."""
+    with open(path, newline='') as stream:
+        reader = csv.DictReader(stream)
+        rows = {name: [] for name in reader.fieldnames}
+        for row in reader:
+            for name, value in row.items():
+                rows[name].append(float(value))
+    return rows
 
 
 def namespace_refusal(firmware):

@@ -41,7 +41,6 @@ position hold, AUTO.LOITER at 1.5 m on the same SIH; each flight prints its hold
 spread beside it.  About 2 minutes a flight.
 """
 
-import csv
 import json
 import os
 from pathlib import Path
@@ -139,13 +138,7 @@ def _fly(name, tmp_path, mode='stabilize', px4_params=None, config=None, **chang
         done, log = _beside_px4(both, tmp_path, px4_params=px4_params)
     assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], log[-2000:])
     summary = json.loads(done.stdout.strip().splitlines()[-1])
-    with open(out, newline='') as stream:
-        reader = csv.DictReader(stream)
-        rows = {n: [] for n in reader.fieldnames}
-        for row in reader:
-            for n, value in row.items():
-                rows[n].append(float(value))
-    return summary, rows, log, truth
+    return summary, rigs.read_rows(out), log, truth
 
 
 def _report(title, figures):

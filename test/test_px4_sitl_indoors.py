@@ -60,7 +60,6 @@ FLIGHTS = {'stabilized': ('stabilize', {}), 'acro': ('acro', {}),
 
 
 def _fly_indoors(name, tmp_path, mode, extra=(), **changes):
-    import csv
     import json
     out = tmp_path / f'{name}.csv'
     params = dict(INDOORS, **(px4.OFFBOARD_FIXES if changes else {}))
@@ -72,13 +71,7 @@ def _fly_indoors(name, tmp_path, mode, extra=(), **changes):
     done, log = px4._beside_px4(runner, tmp_path, px4_params=params)
     assert done.returncode == 0, (done.stdout[-2000:], done.stderr[-3000:], log[-2000:])
     summary = json.loads(done.stdout.strip().splitlines()[-1])
-    with open(out, newline='') as stream:
-        reader = csv.DictReader(stream)
-        rows = {n: [] for n in reader.fieldnames}
-        for row in reader:
-            for n, value in row.items():
-                rows[n].append(float(value))
-    return summary, rows, log
+    return summary, px4.rigs.read_rows(out), log
 
 
 def _velocity_error(rows, start=20.0):

@@ -42,7 +42,6 @@ preflight's fixes for attitude targets); without that line enable is refused, sa
 why.
 """
 
-import csv
 import json
 import math
 import os
@@ -149,13 +148,7 @@ def _fly(mode, tmp_path, params=None, parm=None, beside=None, engage=False, z=1.
         runner[at:at] = ['--setpoint-step', *(str(v) for v in STEP)]
     done = _beside_sitl(runner, tmp_path, parm=parm, beside=beside, fixes=fixes)
     summary = json.loads(done.stdout.strip().splitlines()[-1])
-    with open(out, newline='') as stream:
-        reader = csv.DictReader(stream)
-        rows = {name: [] for name in reader.fieldnames}
-        for row in reader:
-            for name, value in row.items():
-                rows[name].append(float(value))
-    return summary, rows
+    return summary, rigs.read_rows(out)
 
 
 def _beside_sitl(command, folder, timeout=420, parm=None, expect_ok=True, beside=None,

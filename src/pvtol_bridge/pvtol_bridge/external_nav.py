@@ -92,7 +92,6 @@ class ExternalNav:
         self.rate_hz = rate_hz
         self.origin = origin            #: (latitude, longitude [deg], altitude [m])
         self.sent = 0
-        self.last_sent = None           #: when the last ODOMETRY went
         self._slot = None               #: when the next may go
         self._pending = None
         self._origin_sent = None
@@ -118,7 +117,6 @@ class ExternalNav:
             self.dropped += 1
             return
         self.sender.send(message)
-        self.last_sent = now
         self._slot = now if self._slot is None else max(self._slot, now - 0.5 / self.rate_hz)
         self._slot += 1.0 / self.rate_hz
         self.sent += 1

@@ -53,11 +53,6 @@ def ned_to_enu(v):
     return (v[1], v[0], -v[2])
 
 
-def flu_to_frd(v):
-    """Return the FRD vector of a FLU body vector ``v`` (FRD to FLU is the same map)."""
-    return (v[0], -v[1], -v[2])
-
-
 def multiply(p, q):
     """Return the Hamilton product p q of two quaternions (w, x, y, z)."""
     pw, px, py, pz = p

@@ -95,9 +95,8 @@ class TrackerInput:
         self.pitch_time = pitch_time         #: [s] the correction's low-pass
         self._pitches = deque()              #: (taken, autopilot pitch) of HISTORY s
         self._compared = None                #: the tracker sample compared last
-        self.fixed_plane = plane             #: room.Plane from parameters, or None: at enable
         self.origin_up = origin_up
-        self.plane = plane                   #: the plane in force (None until held)
+        self.plane = plane                   #: from parameters, or held at enable (None till)
         self.last = None                     #: the last accepted TrackerPose
         self.received = 0
         self.refused = 0

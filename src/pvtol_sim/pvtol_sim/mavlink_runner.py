@@ -305,8 +305,8 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
 class _FlightTruth:
     """The truth a tracker samples during a flight, and the tracker's deliveries."""
 
-    def __init__(self, bridge, vehicle, clock, mocap, tap, second):
-        self.bridge, self.vehicle, self.clock = bridge, vehicle, clock
+    def __init__(self, bridge, vehicle, mocap, tap, second):
+        self.bridge, self.vehicle = bridge, vehicle
         self.mocap, self.tap, self.second = mocap, tap, second
         self.dropouts = ()              #: (start, duration) from the flight's start
         self._asked = -math.inf
@@ -360,16 +360,16 @@ def _tracking(bridge, vehicle, clock, options, truth_url, values):
     dropouts = tuple(options.pop('dropouts', ()))
     mocap = Tracker(**options)          # silent only from the flight's start on
     if vehicle is not None:
-        flown = _FlightTruth(bridge, vehicle, clock, mocap, None, None)
+        flown = _FlightTruth(bridge, vehicle, mocap, None, None)
     elif truth_url:
         second = TruthTap(MavlinkLink(truth_url, values.get('source_system', 255), 191),
                           TruthLocal(), clock)
-        flown = _FlightTruth(bridge, None, clock, mocap, second, second)
+        flown = _FlightTruth(bridge, None, mocap, second, second)
     else:
         tap = TruthTap(bridge.link, TruthLocal(), clock)
         bridge.link = tap
         bridge.sender.link = tap
-        flown = _FlightTruth(bridge, None, clock, mocap, tap, None)
+        flown = _FlightTruth(bridge, None, mocap, tap, None)
     flown.dropouts = dropouts
     return flown
 

@@ -421,7 +421,7 @@ def test_command_line_mavlink_backend_prints_the_summary(tmp_path, capsys):
     header = (tmp_path / 'm.csv').read_text().splitlines()[0]
     assert header.startswith('t,x,z') and header.endswith(
         'throttle_pwm,pitch_pwm,roll_pwm,hover,attitude_pitch,wind_along,wind_across,driving,'
-        'mode,autopilot_vx')
+        'mode,autopilot_vx,truth_pitch')
 
 
 def test_a_flight_the_bridge_stops_keeps_its_rows_until_then(tmp_path, monkeypatch, capsys):

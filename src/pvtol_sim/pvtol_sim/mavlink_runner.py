@@ -57,10 +57,12 @@ from pvtol_sim.runner import COLUMNS
 #: sees (the tilt model (2) needs: drag and wind taken off); ``attitude_pitch`` is the
 #: autopilot's own (ATTITUDE, ROS sign); ``wind_along``, ``wind_across`` the bridge's
 #: wind estimate [m/s] (nan while it does not drive); ``autopilot_vx`` the velocity along
-#: the plane the autopilot reports (LOCAL_POSITION_NED; nan before it has one).
+#: the plane the autopilot reports (LOCAL_POSITION_NED; nan before it has one);
+#: ``truth_pitch`` the vehicle's true tilt in the plane [rad, ROS] (the simulator's, or
+#: with a tracker SIM_STATE's / HIL_STATE_QUATERNION's; nan without a truth).
 MAVLINK_COLUMNS = COLUMNS + ('y', 'throttle_pwm', 'pitch_pwm', 'roll_pwm', 'hover',
                              'attitude_pitch', 'wind_along', 'wind_across', 'driving', 'mode',
-                             'autopilot_vx')
+                             'autopilot_vx', 'truth_pitch')
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 #: How often the runner reads the link with an external vehicle [Hz].
 EXTERNAL_POLL_HZ = 100.0
@@ -236,10 +238,12 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                 x, vx, z, vz, pitch, rate = vehicle.plant.ros_state()
                 ex, ey = vehicle.estimate_error() if flight_truth is None else (0.0, 0.0)
                 x, y = x + ex, vehicle.cross_state()[0] + ey
+                tilt = pitch
             elif flight_truth is not None and flight_truth.plane_truth() is not None:
-                x, y, z, vx, vz = flight_truth.plane_truth()
+                x, y, z, vx, vz, tilt = flight_truth.plane_truth()
                 pitch, rate = flight.pose.pitch, flight.imu.pitch_rate
             else:
+                tilt = math.nan
                 pose, imu, p = flight.pose, flight.imu, bridge.position
                 x, z, pitch, vx, vz = pose.x, pose.z, pose.pitch, pose.vx, pose.vz
                 rate = imu.pitch_rate
@@ -252,7 +256,7 @@ def simulate_mavlink(scenario, duration, bridge_values=None, vehicle_values=None
                    -bridge.attitude.pitch if bridge.attitude else math.nan,
                    *_wind(bridge), float(bridge.state == 'driving'),
                    float(bridge.custom_mode) if bridge.custom_mode is not None else math.nan,
-                   _autopilot_vx(bridge))
+                   _autopilot_vx(bridge), tilt)
             for name, value in zip(MAVLINK_COLUMNS, row):
                 rows[name].append(value)
             if progress is not None and t - last_progress >= 1.0:
@@ -331,7 +335,7 @@ class _FlightTruth:
         return self.mocap.due(now)
 
     def plane_truth(self):
-        """Return the truth (x, y, z, vx, vz) in the tracker's plane, or None before any."""
+        """Return the truth (x, y, z, vx, vz, tilt) in the tracker's plane, or None before any."""
         last = self.tap.truth.last if self.tap is not None else None
         tracker = self.bridge.tracker
         if last is None or tracker.last is None:
@@ -341,7 +345,7 @@ class _FlightTruth:
                                                tracker.origin_up)
         x, y, z = plane.coordinates(position)
         vx, _, vz = plane.velocity(velocity)
-        return x, y, z, vx, vz
+        return x, y, z, vx, vz, plane.tilt(q)
 
     def close(self):
         """Close the second link, if any."""

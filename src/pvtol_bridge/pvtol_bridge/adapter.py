@@ -75,6 +75,7 @@ class AdapterConfig:
     wind: WindConfig
     velocity_window: float = 0.0
     ground_range: bool = True
+    pitch_rate_cutoff: float = 0.0     #: [Hz] the pitch rate's low-pass; 0: none
 
     @classmethod
     def from_params(cls, p):
@@ -99,7 +100,7 @@ class AdapterConfig:
                             kd=p['out_of_plane_kd'], max_angle=p['out_of_plane_max_angle']),
             WindConfig(enabled=p['wind_estimation'], drag=drag, quadratic=p['quadratic_drag'],
                        drift=p['wind_drift'], tilt_limit=p['wind_tilt_limit'] * p['angle_max']),
-            p['velocity_window'], p['ground_range'])
+            p['velocity_window'], p['ground_range'], p['pitch_rate_cutoff_hz'])
 
     def model(self, mapping):
         """Return the pitch AxisModel of ``mapping`` (angle, rate or direct)."""
@@ -137,7 +138,8 @@ class VehicleAdapter:
         self.config = config
         self.no_trainer = no_trainer
         self.telemetry = PlaneTelemetry(config.hover_pitch, config.horizontal_drag,
-                                        config.velocity_window)
+                                        config.velocity_window,
+                                        rate_cutoff=config.pitch_rate_cutoff)
         self.hover = HoverEstimator(config.hover, config.mapping.hover_throttle)
         self.ground = RangeHeight()
         self.pitch = PitchAdapter(config.angle)
@@ -154,7 +156,7 @@ class VehicleAdapter:
         """Take new settings (a parameter change, or the autopilot's values read)."""
         self.config = config
         self.telemetry.configure(config.hover_pitch, config.horizontal_drag,
-                                 config.velocity_window)
+                                 config.velocity_window, config.pitch_rate_cutoff)
         self.hover.config = config.hover
         self.cross.config = config.cross
         self.wind.configure(config.wind)

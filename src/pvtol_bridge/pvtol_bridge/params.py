@@ -118,6 +118,10 @@ ATTITUDE_PARAMS = (
     ParamSpec('pitch_sync_time', 2.0,
               'the reference pitch drifts to the measured one with this time constant; 0: '
               'never [s]', 0.0, 60.0),
+    ParamSpec('pitch_rate_cutoff_hz', 0.0,
+              "first-order low-pass of the autopilot's pitch rate the controller sees (its "
+              "gyro noise would clip (65)'s outer saturation); 0: the rate as sent [Hz]",
+              0.0, 25.0),
 )
 
 HOVER_PARAMS = (

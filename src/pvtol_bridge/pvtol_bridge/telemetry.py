@@ -126,8 +126,11 @@ def plane_position(north, east, down, yaw0):
 class PlaneTelemetry:
     """The newest ATTITUDE and LOCAL_POSITION_NED, seen in the flight plane."""
 
-    def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0, tracking=False):
+    def __init__(self, trim=0.0, horizontal_drag=0.0, velocity_window=0.0, tracking=False,
+                 rate_cutoff=0.0):
         self.tracking = tracking                 #: the pose is the tracker's (module doc)
+        self.rate_cutoff = rate_cutoff           #: [Hz] the pitch rate's low-pass; 0: none
+        self._rate = None                        #: (taken, low-passed pitch rate [rad/s])
         self.pitch_correction = 0.0              #: taken off the pitch (tracker) [rad]
         #: with a tracker: the autopilot's velocity is used (``tracker_velocity``) while
         #: it agrees with the tracker's slope within ``velocity_tolerance`` [m/s]
@@ -147,9 +150,12 @@ class PlaneTelemetry:
         self.force_seen = (0.0, 0.0)             #: the same as the vehicle follows it
         self.force_seen_rate = (0.0, 0.0)        #: and its rate [m/s^3]
 
-    def configure(self, trim, horizontal_drag, velocity_window=0.0):
-        """Take a new trim [rad], drag [1/s] and velocity window [s] (a parameter change)."""
+    def configure(self, trim, horizontal_drag, velocity_window=0.0, rate_cutoff=0.0):
+        """Take a new trim [rad], drag [1/s], velocity window [s] and rate cutoff [Hz]."""
         self.trim, self.horizontal_drag = trim, horizontal_drag
+        if rate_cutoff != self.rate_cutoff:
+            self._rate = None
+        self.rate_cutoff = rate_cutoff
         if velocity_window != self.velocity_window:
             self._track.clear()
         self.velocity_window = velocity_window
@@ -163,7 +169,28 @@ class PlaneTelemetry:
             return None
         self.attitude = Attitude(now, *values)
         taken = self.boot_clock.stamp(now, msg.time_boot_ms)
+        self._filter_rate(taken, msg.pitchspeed)
         return ImuSample(taken, self.plane_pitch(), self.plane_pitch_rate())
+
+    def _filter_rate(self, taken, rate):
+        """
+        Low-pass the pitch rate (``rate_cutoff``): exact first order over each sample's dt.
+
+        PX4 SIH (2026-12-22, against its truth): the gyro's pitch rate was 0.035 rad/s rms
+        off the vehicle's, mostly above 2 Hz.  Law (65)'s outermost argument adds it
+        unscaled, and with the paper's d = 0.03 the saturation clipped 56-59 % of the time,
+        so the position error was not fed back and x wandered 0.1-0.3 m.  A gap of more
+        than half a second, or a sample not newer, restarts or keeps the filter.
+        """
+        last = self._rate
+        if self.rate_cutoff <= 0.0 or last is None or taken - last[0] > 0.5:
+            self._rate = (taken, rate)
+            return
+        dt = taken - last[0]
+        if dt <= 0.0:
+            return
+        k = 1.0 - math.exp(-2.0 * math.pi * self.rate_cutoff * dt)
+        self._rate = (taken, last[1] + k * (rate - last[1]))
 
     def on_position(self, now, msg):
         """Take a LOCAL_POSITION_NED received at ``now``; return its PoseSample or None."""
@@ -284,7 +311,9 @@ class PlaneTelemetry:
         """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the offset's."""
         if self.attitude is None:
             return 0.0
-        rate = -self.attitude.pitch_rate + self.force_seen_rate[0] / GRAVITY
+        gyro = self._rate[1] if self.rate_cutoff > 0.0 and self._rate else \
+            self.attitude.pitch_rate
+        rate = -gyro + self.force_seen_rate[0] / GRAVITY
         c = self.horizontal_drag
         if not c:
             return rate

@@ -60,3 +60,53 @@ def test_the_positions_slope_over_the_window_instead():
     assert rms < 0.03 and max(abs(e) for e in errors) < 0.06
     assert sample.vx == pytest.approx(tel.velocity()[0])
     assert sample.vz == pytest.approx(-0.1)             # the vertical stays the autopilot's
+
+
+def _rates(cutoff, rates, period=0.02, start_ms=1000):
+    """Feed ATTITUDEs with these pitch rates [rad/s, MAVLink]; return the rates seen (ROS)."""
+    tel = PlaneTelemetry(rate_cutoff=cutoff)
+    seen = []
+    for i, rate in enumerate(rates):
+        ms = start_ms + int(round(i * period * 1000))
+        msg = SimpleNamespace(roll=0.0, pitch=0.0, yaw=0.0, rollspeed=0.0, pitchspeed=rate,
+                              time_boot_ms=ms)
+        seen.append(tel.on_attitude(i * period, msg).pitch_rate)
+    return tel, seen
+
+
+def test_without_a_cutoff_the_pitch_rate_is_the_autopilots():
+    _, seen = _rates(0.0, [0.0, 0.3, -0.2, 0.1])
+    assert seen == [-0.0, -0.3, 0.2, -0.1]             # ROS sign: nose down positive
+
+
+def test_the_cutoff_is_a_first_order_low_pass_on_the_samples_times():
+    # a step of 0.1 rad/s at 50 Hz through 2 Hz: 1 - exp(-2 pi 2 t) at each sample
+    _, seen = _rates(2.0, [0.0] + [0.1] * 50)
+    for i in (1, 4, 10, 25):
+        expected = 0.1 * (1.0 - math.exp(-2.0 * math.pi * 2.0 * 0.02 * i))
+        assert -seen[i] == pytest.approx(expected, rel=1e-9)
+    assert -seen[4] == pytest.approx(0.0634, abs=2e-4)     # about one time constant: 63 %
+
+
+def test_the_cutoff_takes_the_gyros_noise_off():
+    # white noise at 50 Hz through a 2 Hz first order: variance k / (2 - k) of it
+    rng = random.Random(7)
+    _, seen = _rates(2.0, [rng.gauss(0.0, 0.035) for _ in range(20000)])
+    k = 1.0 - math.exp(-2.0 * math.pi * 2.0 * 0.02)
+    std = math.sqrt(sum(s * s for s in seen[100:]) / len(seen[100:]))
+    assert std == pytest.approx(0.035 * math.sqrt(k / (2.0 - k)), rel=0.05)
+    assert std < 0.013                  # PX4 SIH's 0.035 rad/s within (65)'s d = 0.03
+
+
+def test_a_gap_restarts_the_filter_and_a_repeat_keeps_it():
+    tel = PlaneTelemetry(rate_cutoff=2.0)
+
+    def feed(t, ms, rate):
+        msg = SimpleNamespace(roll=0.0, pitch=0.0, yaw=0.0, rollspeed=0.0, pitchspeed=rate,
+                              time_boot_ms=ms)
+        return tel.on_attitude(t, msg).pitch_rate
+
+    assert feed(0.0, 1000, 0.0) == 0.0
+    assert feed(0.02, 1020, 0.1) == pytest.approx(-0.1 * (1 - math.exp(-0.08 * math.pi)))
+    assert feed(0.021, 1020, 0.5) == pytest.approx(-0.1 * (1 - math.exp(-0.08 * math.pi)))
+    assert feed(1.0, 2000, 0.3) == pytest.approx(-0.3)     # 0.98 s later: the rate itself

@@ -34,6 +34,10 @@
     # was off by 0.05 m/s rms, yet its slow error still made the hold wander (SIH: x std
     # 0.26-0.30 m on it, 0.07-0.09 on the tracker's slope): the slope (tracker_velocity)
     tracker_velocity: slope
+    # SIH's gyro pitch rate was 0.035 rad/s rms off the truth, mostly above 2 Hz; with the
+    # paper's d = 0.03 it clipped (65)'s outer saturation 56-59 % of the time and x wandered
+    # (on the tracker, x 0.09-0.29 m off): low-passed at 2 Hz, 19 %, x 0.06-0.07 m
+    pitch_rate_cutoff_hz: 2.0
     hover_search_start: 0.9
     hover_search_rate: 0.05
     hover_drift: 0.01

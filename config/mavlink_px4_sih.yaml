@@ -30,6 +30,7 @@
     wind_drift: 0.5
     velocity_window: 0.5
     tracker_velocity: slope       # on a tracker: EKF2's velocity made SIH's hold wander
+    pitch_rate_cutoff_hz: 2.0     # the gyro's noise clipped (65)'s outer saturation
     throttle_min: 1100
     throttle_max: 1900
     throttle_dead_zone: 30

@@ -91,6 +91,23 @@ def test_without_gps_the_bridge_flies_on_the_tracker(autopilot, mode, interface)
         assert vehicle.vision.origin is not None and tracked['origin_sends'] >= 1
 
 
+def test_px4s_gyro_noise_needs_the_pitch_rate_low_pass():
+    """
+    The gyro of PX4 SIH: 0.035 rad/s rms off the truth (``px4.SIH_AIRFRAME``'s ``rate_noise``).
+
+    Unfiltered, it clips (65)'s outer saturation (the paper's d = 0.03) and the hold
+    misses PX4's 0.1 m (SIH on the tracker: 0.09-0.29 m); mavlink_px4_sih.yaml's
+    pitch_rate_cutoff_hz 2 holds it (SIH: 0.056-0.069 m).
+    """
+    errors = {}
+    for cutoff in (0.0, 2.0):
+        rows, _, _, _ = fly('px4', duration=66.0, pitch_rate_cutoff_hz=cutoff)
+        errors[cutoff] = wind_figures(rows, (0.0, 1.5), (STEP,))['x_error']
+    print('PX4 on the tracker, mean |x - x_d| by pitch_rate_cutoff_hz:', errors)
+    assert errors[0.0] > PX4_INDOOR_BOUNDS['x_error'] >= errors[2.0]
+    assert errors[2.0] < 0.8 * errors[0.0]
+
+
 def test_a_short_dropout_changes_nothing():
     rows, bridge, _, report = fly('ardupilot', duration=60.0,
                                   tracker={'dropouts': [(50.0, 0.2)]})

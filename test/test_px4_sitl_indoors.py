@@ -92,3 +92,29 @@ def test_px4_sih_without_gps_flies_on_the_tracker(name, tmp_path):
           f"tracker: {summary['tracker']}")
     assert summary['tracker']['autopilot_positions'] > 1000     # EKF2 took the pose
     assert not failures(figures, PX4_INDOOR_BOUNDS), failures(figures, PX4_INDOOR_BOUNDS)
+
+
+def test_px4_sih_on_the_tracker_climbs_fast_with_the_designed_gains(tmp_path):
+    """
+    Issue 27's PX4 climb, on the tracker: the designer's gains, STABILIZED, no GPS.
+
+    config/designed_ardupilot_sitl.yaml (its room and climb are this flight's) with the
+    PX4 calibration.  With SIH's GPS the climb took 30.8-30.9 s, EKF2's height up to 0.15 m
+    off the truth (test_px4_sitl.py); on the tracker EKF2's height is the tracker's.
+    Judged in SIH's truth (the rows): within 0.1 m of 1.5 m for good at most 15 s after
+    the lift-off, the overshoot at most 0.15 m, and PX4's indoor bounds.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import sitl_truth
+    summary, rows, log = _fly_indoors('designed', tmp_path, 'stabilize',
+                                      ['--config', str(px4.find_config(
+                                          'designed_ardupilot_sitl.yaml'))])
+    figures = wind_figures(rows, (0.0, 1.5), (px4.STEP,))
+    px4._report('no GPS, on the tracker, designed gains (SIH truth)', figures)
+    truth = [(t, x, 0.0, z) for t, x, z in zip(rows['t'], rows['x'], rows['z'])]
+    judged = sitl_truth.climb_and_step(rows, truth, 1.5, px4.STEP[:2])
+    print('  issue 27:', {k: round(v, 3) for k, v in judged.items()})
+    assert judged, 'no lift-off in the rows'
+    assert judged['climb_time'] <= 15.0, judged
+    assert judged['climb_overshoot'] <= 0.15, judged
+    assert not failures(figures, PX4_INDOOR_BOUNDS), failures(figures, PX4_INDOOR_BOUNDS)

@@ -235,6 +235,8 @@ VEHICLE_PARAMS = (
               '0.08-0.22 m, correlated over 3-5 s) [m]', 0.0, 5.0),
     ParamSpec('position_error_tc', 4.0, 'correlation time of that error [s]', 0.1, 600.0),
     ParamSpec('attitude_noise', 0.0005, 'std of the telemetry attitude noise [rad]', 0.0, 0.1),
+    ParamSpec('rate_noise', 0.0005, "std of the telemetry body rates' noise (PX4 SIH's gyro "
+              'against its truth: 0.035 rad/s) [rad/s]', 0.0, 1.0),
     ParamSpec('yaw', 0.0, 'heading of the flight plane (NED yaw) [rad]', -math.pi, math.pi),
     ParamSpec('guid_options', 0, 'GUID_OPTIONS: bit 3 (8) reads the thrust of '
               'SET_ATTITUDE_TARGET as thrust, else as a climb rate', 0, 65535),
@@ -315,6 +317,7 @@ class VehicleConfig:
     horizontal_position_error: float = _DEFAULT['horizontal_position_error']
     position_error_tc: float = _DEFAULT['position_error_tc']
     attitude_noise: float = _DEFAULT['attitude_noise']
+    rate_noise: float = _DEFAULT['rate_noise']
     yaw: float = _DEFAULT['yaw']
     land_speed: float = _DEFAULT['land_speed']
     gps: bool = _DEFAULT['gps']
@@ -614,12 +617,12 @@ class Vehicle:
         roll_rate, pitch_rate = self.body.rates()
         yaw = cfg.yaw
         interval = self._intervals.get('ATTITUDE')
-        an = cfg.attitude_noise
+        an, rn = cfg.attitude_noise, cfg.rate_noise
         if interval is not None and self._due('ATTITUDE', interval, now):
             roll, pitch_frd = self.body.ahrs_attitude()
             self.link.send(mavlink.MAVLink_attitude_message(
                 boot_ms, roll + self._noise(an), pitch_frd + self._noise(an), yaw,
-                roll_rate + self._noise(an), pitch_rate + self._noise(an), 0.0))
+                roll_rate + self._noise(rn), pitch_rate + self._noise(rn), 0.0))
         interval = self._intervals.get('EXTENDED_SYS_STATE')
         if interval is not None and self._due('EXTENDED_SYS_STATE', interval, now):
             self.link.send(mavlink.MAVLink_extended_sys_state_message(

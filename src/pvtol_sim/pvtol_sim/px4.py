@@ -130,7 +130,10 @@ TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 #: that by 0.46-0.82 degrees std correlated over 8-11 s: ``ahrs_pitch_wander_deg``.  That
 #: wander alone moves the simulated vehicle 0.02-0.04 m (x std in the hold) where SIH's moved
 #: 0.15-0.28 m: EKF2's velocity follows its own tilt error until GPS corrects it, which
-#: hides the force from the bridge's estimate longer than here (docs/px4.md).
+#: hides the force from the bridge's estimate longer than here (docs/px4.md).  ATTITUDE's
+#: pitch rate against the truth's (vehicle_angular_velocity and its ground truth, in the
+#: ulog of a 95 s flight on the tracker, 2026-12-22): 0.035 rad/s rms, mostly above 2 Hz
+#: (``rate_noise``, white here).
 SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'drag': 1.0, 'vertical_drag': 1.0, 'quadratic_drag': 0.0,
                 'drag_through_rotors': False, 'ground_zone': 0.0,
@@ -140,7 +143,8 @@ SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'vision_velocity_noise': 0.05,
                 'velocity_noise_tc': 3.5, 'position_noise': 0.005,
                 'horizontal_position_error': 0.0, 'position_error_tc': 4.0,
-                'attitude_noise': 0.0005, 'cross_disturbance': 0.0, 'cross_gust': 0.0}
+                'attitude_noise': 0.0005, 'rate_noise': 0.035,
+                'cross_disturbance': 0.0, 'cross_gust': 0.0}
 
 
 @dataclass(frozen=True)

@@ -179,7 +179,8 @@ def _hold_spread(rows, start=35.0, end=STEP[0]):
 
 def test_px4_sitl_px4s_own_position_hold_the_baseline(own_hold):
     """PX4's AUTO.LOITER on the same SIH, default parameters: how still its own hold is."""
-    shown = {k: round(v, 3) for k, v in own_hold.items() if k != 'texts'}
+    shown = {k: round(v, 3) if isinstance(v, float) else v
+             for k, v in own_hold.items() if k != 'texts'}
     print('PX4 SIH, its own AUTO.LOITER at 1.5 m:', shown)
     assert own_hold['samples'] > 60 * 0.8 * 50       # 50 Hz asked, over the 65 s recorded
     assert abs(own_hold['height'] - 1.5) < 0.3       # it held the height it was asked

@@ -208,11 +208,11 @@ def test_px4_offboard_with_a_tracker_is_fixed_bytewise(tmp_path):
         assert status == 0
         p = v.vehicle.firmware.params
         assert (p.com_obl_rc_act, p.nav_rcl_act, p.ekf2_ev_ctrl, p.ekf2_hgt_ref,
-                p.ekf2_gps_ctrl) == (4, 3, 11, 3, 0)
+                p.ekf2_gps_ctrl, p.ekf2_mag_type) == (4, 3, 11, 3, 0, 5)
         assert all(isinstance(x, int) for x in (p.com_obl_rc_act, p.ekf2_ev_ctrl))
-        assert rows(text, 'WARN')[-1:] == ['EKF2_EV_DELAY']   # the lag: the user's to measure
+        assert 'EKF2_EV_DELAY' in rows(text, 'WARN')         # the lag: the user's to measure
         assert 'changed COM_OBL_RC_ACT 0 -> 4' in text
-        assert 'reboot the autopilot: EKF2_HGT_REF take effect at boot' in text
+        assert 'reboot the autopilot: EKF2_HGT_REF, EKF2_MAG_TYPE take effect at boot' in text
 
 
 def test_json_on_stdout_and_python_m_runs_the_command_within_10_s():

@@ -126,6 +126,9 @@ EKF2_EV_CTRL           B/W (tracker) bits 0, 1 (horizontal, vertical position) B
 EKF2_HGT_REF           B/W (tracker) 3 (vision); 1 (GPS, the default) B; 0, 2 W.
 EKF2_EV_DELAY          W   (tracker) 0 leaves the tracker's lag uncompensated.
 EKF2_GPS_CTRL          W   (tracker) 0 indoors.
+EKF2_MAG_TYPE          B/W (tracker) 5 (none); else W: the compass's north is not the
+                           room's.  5 without the tracker's yaw (EKF2_EV_CTRL bit 3) B: no
+                           heading at all.
 =====================  ==  ===============================================================
 
 Both: ``failsafe_action`` (the bridge's own, from its params file) ``release`` with the
@@ -201,10 +204,11 @@ RCL_EXCEPT_OFFBOARD = 4          #: COM_RCL_EXCEPT bit 2
 RC_LOSS_RANGE = (0.2, 1.0)       #: COM_RC_LOSS_T [s]
 OF_LOSS_RANGE = (0.3, 1.0)       #: COM_OF_LOSS_T [s]
 EV_HPOS, EV_VPOS, EV_YAW = 1, 2, 8   #: EKF2_EV_CTRL bits 0, 1, 3
+MAG_NONE = 5                        #: EKF2_MAG_TYPE: the magnetometer is not used
 #: Parameters the firmware takes only at boot (ArduPilot @RebootRequired, PX4
 #: reboot_required): after writing one, reboot the autopilot.
 REBOOT = ('RCMAP_ROLL', 'RCMAP_PITCH', 'RCMAP_THROTTLE', 'VISO_TYPE', 'GPS1_TYPE', 'GPS_TYPE',
-          'EKF2_HGT_REF', 'EKF2_EV_DELAY')
+          'EKF2_HGT_REF', 'EKF2_EV_DELAY', 'EKF2_MAG_TYPE')
 HGT_REFS = {0: 'baro', 1: 'GPS', 2: 'range', 3: 'vision'}
 HGT_VISION = 3
 
@@ -933,7 +937,27 @@ def _ekf2_vision(c):
         out.append(Finding(name, value, '0', WARN, 'EKF2 fuses a GPS indoors', {name: 0}))
     else:
         out.append(Finding(name, value, '0', OK, 'no GPS'))
+    out += _ekf2_mag_type(c)
     return out
+
+
+def _ekf2_mag_type(c):
+    # the heading indoors is the tracker's: EKF2_EV_CTRL's own fix always sets bit 3
+    ev = c.get('EKF2_EV_CTRL')
+    bits = _bits(ev) if ev is not None else 0
+    name, value = 'EKF2_MAG_TYPE', c.get('EKF2_MAG_TYPE')
+    wanted = f'{MAG_NONE} (none)'
+    if value is None:
+        return [_missing(name, WARN, wanted, 'whether the compass gives the heading too')]
+    if int(value) != MAG_NONE:
+        return [Finding(name, value, wanted, WARN, "the compass's north is not the room's, "
+                        'and near steel it is off too: the heading from the tracker alone '
+                        '(reboot after changing it)', {name: MAG_NONE})]
+    if ev is not None and not bits & EV_YAW:
+        return [Finding(name, value, wanted, BLOCK, 'no heading at all: neither the compass '
+                        "nor the tracker's yaw (EKF2_EV_CTRL bit 3)",
+                        {'EKF2_EV_CTRL': bits | EV_HPOS | EV_VPOS | EV_YAW})]
+    return [Finding(name, value, wanted, OK, 'the heading from the tracker alone')]
 
 
 # ---------------------------------------------------------------------- both
@@ -973,7 +997,8 @@ def names(profile, options):
         if o.targets:
             out += list(autopilot.PX4_OFFBOARD) + ['COM_RCL_EXCEPT']
         if o.pose_source == 'tracker':
-            out += ['EKF2_EV_CTRL', 'EKF2_HGT_REF', 'EKF2_EV_DELAY', 'EKF2_GPS_CTRL']
+            out += ['EKF2_EV_CTRL', 'EKF2_HGT_REF', 'EKF2_EV_DELAY', 'EKF2_GPS_CTRL',
+                    'EKF2_MAG_TYPE']
         return tuple(out)
     out = list(GCS_SYSID_NAMES)
     if not o.targets:

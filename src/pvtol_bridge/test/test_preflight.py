@@ -414,7 +414,7 @@ def test_px4_external_vision():
     findings = check('px4', PX4_BOOT, px4_tracker)
     assert {f.name: f.severity for f in findings if f.name.startswith('EKF2')} == {
         'EKF2_EV_CTRL': BLOCK, 'EKF2_HGT_REF': BLOCK, 'EKF2_EV_DELAY': WARN,
-        'EKF2_GPS_CTRL': WARN}
+        'EKF2_GPS_CTRL': WARN, 'EKF2_MAG_TYPE': WARN}
     assert find(findings, 'EKF2_EV_DELAY').fix == {}          # the user measures the lag
     assert verdict(dict(PX4_BOOT, EKF2_EV_CTRL=3), 'EKF2_EV_CTRL', px4_tracker,
                    'px4').fix == {'EKF2_EV_CTRL': 11}
@@ -423,8 +423,25 @@ def test_px4_external_vision():
     assert verdict(dict(PX4_BOOT, EKF2_HGT_REF=0), 'EKF2_HGT_REF', px4_tracker,
                    'px4').severity == WARN
     indoors = dict(PX4_BOOT, NAV_RCL_ACT=3, EKF2_EV_CTRL=15, EKF2_HGT_REF=3, EKF2_EV_DELAY=15.0,
-                   EKF2_GPS_CTRL=0)
+                   EKF2_GPS_CTRL=0, EKF2_MAG_TYPE=5)
     assert [f for f in check('px4', indoors, px4_tracker) if f.severity != OK] == []
+
+
+def test_px4_heading_indoors_from_the_tracker_or_the_compass_never_neither():
+    px4_tracker = Options(pose_source='tracker')
+    with_yaw = dict(PX4_BOOT, EKF2_EV_CTRL=15)
+    f = verdict(with_yaw, 'EKF2_MAG_TYPE', px4_tracker, 'px4')     # both: the compass fights
+    assert (f.severity, f.fix) == (WARN, {'EKF2_MAG_TYPE': 5})
+    assert verdict(dict(with_yaw, EKF2_MAG_TYPE=5), 'EKF2_MAG_TYPE', px4_tracker,
+                   'px4').severity == OK
+    f = verdict(dict(PX4_BOOT, EKF2_EV_CTRL=3, EKF2_MAG_TYPE=5), 'EKF2_MAG_TYPE',
+                px4_tracker, 'px4')
+    assert f.severity == BLOCK and 'no heading' in f.why
+    assert f.fix == {'EKF2_EV_CTRL': 11}            # the same fix as EKF2_EV_CTRL's own
+    findings = check('px4', dict(PX4_BOOT, EKF2_EV_CTRL=3, EKF2_MAG_TYPE=5), px4_tracker)
+    assert preflight.fixes(findings)['EKF2_EV_CTRL'] == 11     # they merge
+    assert 'EKF2_MAG_TYPE' not in preflight.names('px4', Options())    # GPS: not read
+    assert 'EKF2_MAG_TYPE' in preflight.REBOOT
 
 
 # -------------------------------------------------------------- presentation

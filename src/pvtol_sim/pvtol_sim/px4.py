@@ -185,6 +185,7 @@ class Px4Params:
     ekf2_hgt_ref: int = 1             #: EKF2_HGT_REF (1: GPS)
     ekf2_ev_delay: float = 0.0        #: EKF2_EV_DELAY [ms]
     ekf2_gps_ctrl: int = 7            #: EKF2_GPS_CTRL
+    ekf2_mag_type: int = 0            #: EKF2_MAG_TYPE (0 automatic, 5 none)
 
     def param_values(self):
         """Return them by PX4's names (ints stay int: PX4 sends those bytewise)."""
@@ -756,9 +757,9 @@ class Px4Firmware(Firmware):
     # ------------------------------------------------------------ streams
 
     def indoors(self):
-        """EKF2 on external vision only (position, height, velocity, yaw), no GPS."""
+        """EKF2 on external vision only (position, height, velocity, yaw), no GPS nor compass."""
         self.params = replace(self.params, ekf2_ev_ctrl=15, ekf2_hgt_ref=3, ekf2_gps_ctrl=0,
-                              ekf2_ev_delay=15.0)
+                              ekf2_ev_delay=15.0, ekf2_mag_type=5)
 
     def vision_settings(self):
         """Return (EKF2_EV_CTRL bit 0, EKF2_EV_DELAY [s])."""

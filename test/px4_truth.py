@@ -32,8 +32,7 @@ import sys
 import time
 
 from pvtol_bridge.link import MavlinkLink
-
-EARTH = 6371000.0
+from pvtol_sim.mocap import north_east
 
 
 def pitch_roll(q):
@@ -70,9 +69,8 @@ def record(out_path, seconds):
                 if kind == 'HIL_STATE_QUATERNION':
                     if origin is None:
                         origin = (msg.lat, msg.lon, msg.alt)
-                    lat0 = math.radians(origin[0] * 1e-7)
-                    north = math.radians((msg.lat - origin[0]) * 1e-7) * EARTH
-                    east = math.radians((msg.lon - origin[1]) * 1e-7) * EARTH * math.cos(lat0)
+                    north, east = north_east(msg.lat * 1e-7, msg.lon * 1e-7,
+                                             (origin[0] * 1e-7, origin[1] * 1e-7))
                     row = ['T', t, north, east, (msg.alt - origin[2]) / 1000.0,
                            msg.vx / 100.0, msg.vy / 100.0, *pitch_roll(msg.attitude_quaternion)]
                 elif kind == 'LOCAL_POSITION_NED':

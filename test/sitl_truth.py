@@ -29,9 +29,8 @@ import math
 import sys
 import time
 
+from pvtol_sim.mocap import north_east
 from pymavlink import mavutil
-
-EARTH = 6371000.0
 
 
 def record(out_path, seconds):
@@ -57,8 +56,7 @@ def record(out_path, seconds):
             lat, lon = _degrees(msg, 'lat'), _degrees(msg, 'lon')
             if origin is None:
                 origin = (lat, lon, msg.alt)
-            north = math.radians(lat - origin[0]) * EARTH
-            east = math.radians(lon - origin[1]) * EARTH * math.cos(math.radians(origin[0]))
+            north, east = north_east(lat, lon, origin)
             out.write(json.dumps([round(time.monotonic() - start, 3), north, east,
                                   msg.alt - origin[2], msg.yaw]) + '\n')
             out.flush()                 # read while this may still run

@@ -60,6 +60,19 @@ def vehicle_truth(x, z, pitch, y, roll, yaw):
     return room.ned_to_enu(ned), q
 
 
+def north_east(lat, lon, origin):
+    """
+    Return (north, east) [m] of (``lat``, ``lon``) [deg] from ``origin`` (lat, lon, ...) [deg].
+
+    A flat earth about the origin (WGS-84's equatorial radius): within a room or a SITL
+    field its error is far below a millimetre.  The one projection of the simulators'
+    truths (SIM_STATE, HIL_STATE_QUATERNION), here and in the test recorders.
+    """
+    lat0, lon0 = origin[0], origin[1]
+    return (math.radians(lat - lat0) * EARTH_RADIUS,
+            math.radians(lon - lon0) * EARTH_RADIUS * math.cos(math.radians(lat0)))
+
+
 class TruthLocal:
     """SIM_STATE or HIL_STATE_QUATERNION as a room pose (see the module docstring)."""
 
@@ -89,10 +102,8 @@ class TruthLocal:
             return None
         if self.origin is None:
             self.origin = (lat, lon, alt)
-        lat0, lon0, alt0 = self.origin
-        north = math.radians(lat - lat0) * EARTH_RADIUS
-        east = math.radians(lon - lon0) * EARTH_RADIUS * math.cos(math.radians(lat0))
-        position = (east, north, alt - alt0)
+        north, east = north_east(lat, lon, self.origin)
+        position = (east, north, alt - self.origin[2])
         self.last = (t, position, q, room.ned_to_enu(v_ned))
         self.count += 1
         return position, q

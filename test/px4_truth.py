@@ -88,8 +88,11 @@ def hold_spread(path, window=15.0):
     Return (std along the plane [m], its direction (north, east)) of the truth's hold.
 
     The flight's setpoint step is where the true position moved most in 10 s (a 1 m
-    step against a hold that wanders tenths); its direction is the plane's, and the hold
-    is the ``window`` seconds ending 5 s before it.  No clock is shared with the runner.
+    step against a hold that wanders tenths) with the vehicle in the air, 1 m up or more
+    (not the take-off's drift); its direction is the plane's, and the hold is the
+    ``window`` seconds ending 5 s before it.  No clock is shared with the runner.  A hold
+    with fewer samples than 10 Hz over the window raises ValueError: a truth that stopped
+    must not pass for a still vehicle.
     """
     rows = [json.loads(line) for line in open(path)]
     truth = [r for r in rows if r[0] == 'T']
@@ -97,7 +100,10 @@ def hold_spread(path, window=15.0):
     for r in truth:
         while truth[j][1] < r[1] - 10.0:
             j += 1
-        moves.append((math.hypot(r[2] - truth[j][2], r[3] - truth[j][3]), r, truth[j]))
+        if r[4] >= 1.0 and truth[j][4] >= 1.0:
+            moves.append((math.hypot(r[2] - truth[j][2], r[3] - truth[j][3]), r, truth[j]))
+    if not moves:
+        raise ValueError(f'{path}: the truth never shows the vehicle 1 m up')
     _, after, before = max(moves, key=lambda m: m[0])
     dn, de = after[2] - before[2], after[3] - before[3]
     norm = math.hypot(dn, de) or 1.0
@@ -105,6 +111,9 @@ def hold_spread(path, window=15.0):
     t_step = before[1]
     hold = [r[2] * u[0] + r[3] * u[1] for r in truth
             if t_step - 5.0 - window <= r[1] <= t_step - 5.0]
+    if len(hold) < 10.0 * window:
+        raise ValueError(f'{path}: {len(hold)} truth samples in the {window:g} s hold before '
+                         f'the step found at {t_step:.1f} s (at least {10 * window:g} wanted)')
     return statistics.pstdev(hold), u
 
 

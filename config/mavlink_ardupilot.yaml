@@ -26,6 +26,10 @@
     pitch_mapping: auto         # angle in STABILIZE, rate in ACRO
     hover_estimation: true
     out_of_plane_hold: true
+    # a real gyro is noisier than SITL's: its pitch rate clips (65)'s outer saturation
+    # (docs/hardware.md, the gyro's noise); 2 Hz flew ArduCopter SITL on a tracker within
+    # 0.013 m (STABILIZE) and 0.012 m (ACRO), against 0.015 and 0.019 m without
+    pitch_rate_cutoff_hz: 2.0
 
 /**/pvtol_mavlink_vehicle:
   ros__parameters:

@@ -95,9 +95,10 @@ def test_px4s_gyro_noise_needs_the_pitch_rate_low_pass():
     """
     The gyro of PX4 SIH: 0.035 rad/s rms off the truth (``px4.SIH_AIRFRAME``'s ``rate_noise``).
 
-    Unfiltered, it clips (65)'s outer saturation (the paper's d = 0.03) and the hold
-    misses PX4's 0.1 m (SIH on the tracker: 0.09-0.29 m); mavlink_px4_sih.yaml's
-    pitch_rate_cutoff_hz 2 holds it (SIH: 0.056-0.069 m).
+    The AHRS integrates it (its pitch wanders 0.6 degrees).  Unfiltered, the rate clips
+    (65)'s outer saturation (the paper's d = 0.03) and the hold misses PX4's 0.1 m (SIH on
+    the tracker: 0.09-0.29 m); mavlink_px4_sih.yaml's pitch_rate_cutoff_hz 2 with the
+    tracker's correction rate taken off the gyro holds it.
     """
     errors = {}
     for cutoff in (0.0, 2.0):

@@ -513,8 +513,10 @@ class Bridge:
 
     def _align_tracker(self, taken, pitch):
         """Correct the autopilot's pitch by the tracker's (``tracker``: a complementary filter)."""
-        self.adapter.telemetry.pitch_correction = self.tracker.compare(
+        tel = self.adapter.telemetry
+        tel.pitch_correction = self.tracker.compare(
             taken, pitch, self.state in (State.DRIVING, State.LANDING))
+        tel.pitch_correction_rate = self.tracker.correction_rate
 
     def _heartbeat(self, msg, now):
         self.last_heartbeat_rx = now

@@ -41,7 +41,12 @@ tracker took them, and LOCAL_POSITION_NED is not used for the pose; the autopilo
 pitch is corrected by the tracker's (``pitch_correction`` [rad, MAVLink sign], taken
 off: ``tracker.TrackerInput.correction``), and so is every setpoint (``tilt_offset``:
 the autopilot holds its own estimate at it, so the truth would be off by the error);
-the pitch rate stays the autopilot's gyro, as in the paper.  The tracker's plane is stored as a
+the pitch rate is the autopilot's gyro, as in the paper, less the correction's rate
+(``pitch_correction_rate``): the AHRS's pitch is its gyro integrated, so the slow error
+of the gyro is the drift the correction follows, and the pitch and the rate the
+controller sees agree (PX4 SIH's gyro was 0.035 rad/s rms off the truth; law (65)
+weighs the rate four times in its linear part, and 1 mrad/s held for long moves the
+hold 39 mm).  The tracker's plane is stored as a
 NED position about the held heading (north = x cos yaw0 - y sin yaw0, east = x sin
 yaw0 + y cos yaw0), so every view below reads the tracker's x and y through the same
 projection as the autopilot's position.
@@ -132,6 +137,7 @@ class PlaneTelemetry:
         self.rate_cutoff = rate_cutoff           #: [Hz] the pitch rate's low-pass; 0: none
         self._rate = None                        #: (taken, low-passed pitch rate [rad/s])
         self.pitch_correction = 0.0              #: taken off the pitch (tracker) [rad]
+        self.pitch_correction_rate = 0.0         #: and its rate off the gyro's [rad/s]
         #: with a tracker: the autopilot's velocity is used (``tracker_velocity``) while
         #: it agrees with the tracker's slope within ``velocity_tolerance`` [m/s]
         self.autopilot_velocity = True
@@ -169,7 +175,7 @@ class PlaneTelemetry:
             return None
         self.attitude = Attitude(now, *values)
         taken = self.boot_clock.stamp(now, msg.time_boot_ms)
-        self._filter_rate(taken, msg.pitchspeed)
+        self._filter_rate(taken, msg.pitchspeed - self.pitch_correction_rate)
         return ImuSample(taken, self.plane_pitch(), self.plane_pitch_rate())
 
     def _filter_rate(self, taken, rate):
@@ -180,7 +186,9 @@ class PlaneTelemetry:
         off the vehicle's, mostly above 2 Hz.  Law (65)'s outermost argument adds it
         unscaled, and with the paper's d = 0.03 the saturation clipped 56-59 % of the time,
         so the position error was not fed back and x wandered 0.1-0.3 m.  A gap of more
-        than half a second, or a sample not newer, restarts or keeps the filter.
+        than half a second, or a sample not newer, restarts or keeps the filter.  ``rate``
+        comes in with the tracker's correction rate already taken off (see the module
+        docstring).
         """
         last = self._rate
         if self.rate_cutoff <= 0.0 or last is None or taken - last[0] > 0.5:
@@ -311,8 +319,7 @@ class PlaneTelemetry:
         """Return the rate of ``plane_pitch`` [rad/s, ROS]: the gyro's, less the offset's."""
         if self.attitude is None:
             return 0.0
-        gyro = self._rate[1] if self.rate_cutoff > 0.0 and self._rate else \
-            self.attitude.pitch_rate
+        gyro = self._rate[1] if self._rate else self.attitude.pitch_rate
         rate = -gyro + self.force_seen_rate[0] / GRAVITY
         c = self.horizontal_drag
         if not c:

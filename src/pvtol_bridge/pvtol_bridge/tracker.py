@@ -54,6 +54,10 @@ clock) and:
   tracker's at low frequency (PX4 SIH's EKF2 pitch wandered 0.5-0.8 degrees over 8-11
   s, and its hold by 0.3-0.4 m, docs/px4.md).
 
+``correction_rate`` is the correction's rate [rad/s] at the last comparison (0 while the
+bridge does not drive, and 0.1 s after the last comparison): the telemetry takes it off
+the gyro's rate, so the controller's pitch and pitch rate agree.
+
 ``fresh(now)``: a sample taken within ``timeout``.  Pure: time is an argument.
 """
 
@@ -64,6 +68,7 @@ from typing import NamedTuple
 from pvtol_bridge import room
 
 HISTORY = 0.5           #: [s] of the autopilot's pitch kept to pair with the tracker's
+RATE_HOLD = 0.1         #: [s] without a new comparison the correction's rate is 0
 MAX_LATENCY = 1.0       #: [s] a sample older than this on arrival is refused
 
 
@@ -103,6 +108,7 @@ class TrackerInput:
         self.refusal = ''                    #: why the last refused sample was refused
         self.difference = None               #: autopilot pitch less tracker's, low-passed
         self.bias = None                     #: ``difference`` at enable [rad]
+        self.correction_rate = 0.0           #: d/dt of ``correction`` [rad/s]
         self._track = deque()                #: (t, east, north, up) for the slope
         self._held = False
 
@@ -199,6 +205,8 @@ class TrackerInput:
             pitches.popleft()
         last = self.last
         if last is None or last is self._compared or not pitches[0][0] <= last.t <= taken:
+            if self._compared is None or taken - self._compared.t > RATE_HOLD:
+                self.correction_rate = 0.0      # no new comparison: the correction stands
             return self.correction
         before = max((p for p in pitches if p[0] <= last.t), key=lambda p: p[0])
         after = min((p for p in pitches if p[0] >= last.t), key=lambda p: p[0])
@@ -208,6 +216,7 @@ class TrackerInput:
         dt = 0.0 if self._compared is None else last.t - self._compared.t
         self._compared = last
         difference = ap - self.pitch_nose()
+        before = self.difference
         if self.difference is None:
             self.difference = difference
         else:
@@ -215,6 +224,9 @@ class TrackerInput:
             self.difference += k * (difference - self.difference)
         if not driving or self.bias is None:
             self.bias = self.difference
+            self.correction_rate = 0.0
+        elif before is not None and dt > 0.0:
+            self.correction_rate = (self.difference - before) / dt
         return self.correction
 
     @property

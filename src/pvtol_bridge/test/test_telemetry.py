@@ -110,3 +110,14 @@ def test_a_gap_restarts_the_filter_and_a_repeat_keeps_it():
     assert feed(0.02, 1020, 0.1) == pytest.approx(-0.1 * (1 - math.exp(-0.08 * math.pi)))
     assert feed(0.021, 1020, 0.5) == pytest.approx(-0.1 * (1 - math.exp(-0.08 * math.pi)))
     assert feed(1.0, 2000, 0.3) == pytest.approx(-0.3)     # 0.98 s later: the rate itself
+
+
+def test_with_a_tracker_the_rate_loses_the_corrections_rate():
+    # the pitch the controller sees is the autopilot's less the correction: so is its rate
+    # (a gyro error the AHRS integrated into its pitch is the correction's rate)
+    tel = PlaneTelemetry()
+    tel.pitch_correction_rate = 0.02
+    msg = SimpleNamespace(roll=0.0, pitch=0.0, yaw=0.0, rollspeed=0.0, pitchspeed=0.05,
+                          time_boot_ms=1000)
+    assert tel.on_attitude(0.0, msg).pitch_rate == pytest.approx(-0.03)    # ROS sign
+    assert tel.plane_pitch_rate() == pytest.approx(-0.03)

@@ -181,6 +181,30 @@ def test_the_autopilots_pitch_drift_in_flight_is_corrected_by_the_trackers():
     assert tracker.compare(20.0, math.nan, True) == corrections[-1]        # not taken
 
 
+def test_the_corrections_rate_is_the_drift_rate_of_the_autopilots_pitch_error():
+    # an AHRS whose pitch drifts up 0.01 rad/s off the truth (its gyro's error integrated):
+    # the correction follows the drift, and its rate is the gyro's error, taken off the rate
+    tracker = TrackerInput(plane=room.Plane(), pitch_time=0.5)
+    level = pitch_q(0.0)
+    rates = []
+    for i in range(1000):
+        t = i / 100
+        driving = t >= 1.0
+        tracker.on_pose(t + 0.015, t, (0.0, 0.0, 0.0), level)
+        ap = 0.01 * max(0.0, t - 1.0)
+        if i % 2:
+            tracker.compare(t + 0.004, ap, driving)
+            rates.append((t, tracker.correction_rate))
+    assert all(r == 0.0 for t, r in rates if t < 1.0)              # not driving: none
+    late = [r for t, r in rates if t > 5.0]
+    assert min(late) == pytest.approx(0.01, rel=0.02) and max(late) < 0.0101
+    assert tracker.correction == pytest.approx(0.01 * 8.99 - 0.01 * 0.5, abs=2e-4)  # lags tau
+    tracker.compare(10.05, 0.09, True)              # no new pose: the rate holds ...
+    assert tracker.correction_rate == pytest.approx(0.01, rel=0.02)
+    tracker.compare(10.2, 0.09, True)               # ... for 0.1 s, then the correction stands
+    assert tracker.correction_rate == 0.0
+
+
 def test_the_pitches_are_compared_at_the_trackers_moment():
     # pitching at 12 deg/s, the tracker's pose 25 ms older than the ATTITUDE: compared
     # at the same moment there is no difference; unpaired it would read 0.3 deg

@@ -620,9 +620,11 @@ class Vehicle:
         an, rn = cfg.attitude_noise, cfg.rate_noise
         if interval is not None and self._due('ATTITUDE', interval, now):
             roll, pitch_frd = self.body.ahrs_attitude()
+            noise = [self._noise(std) for std in (an, an, rn, rn)]   # the draws' order
             self.link.send(mavlink.MAVLink_attitude_message(
-                boot_ms, roll + self._noise(an), pitch_frd + self._noise(an), yaw,
-                roll_rate + self._noise(rn), pitch_rate + self._noise(rn), 0.0))
+                boot_ms, roll + noise[0], pitch_frd + noise[1], yaw,
+                roll_rate + noise[2], pitch_rate + noise[3], 0.0))
+            self.body.gyro_error(noise[3], interval)     # into the AHRS's pitch
         interval = self._intervals.get('EXTENDED_SYS_STATE')
         if interval is not None and self._due('EXTENDED_SYS_STATE', interval, now):
             self.link.send(mavlink.MAVLink_extended_sys_state_message(

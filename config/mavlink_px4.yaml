@@ -36,7 +36,7 @@
     tracker_velocity: slope
     # SIH's gyro pitch rate was 0.035 rad/s rms off the truth, mostly above 2 Hz; with the
     # paper's d = 0.03 it clipped (65)'s outer saturation 56-59 % of the time and x wandered
-    # (on the tracker, x 0.09-0.29 m off): low-passed at 2 Hz, 19 %, x 0.06-0.07 m
+    # (on the tracker, x 0.09-0.29 m off): low-passed at 2 Hz, 19 %, x 0.04-0.06 m
     pitch_rate_cutoff_hz: 2.0
     hover_search_start: 0.9
     hover_search_rate: 0.05

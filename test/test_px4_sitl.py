@@ -286,7 +286,7 @@ def test_px4_sitl_stabilized_through_ros2_launch(tmp_path):
     'within 0.1 m at 16.0 s): after lift-off the hover estimate is 1-3 % low and the vehicle '
     'sits at 0.3-0.5 m for 10 s (the lift-off undershoot of docs/px4.md), and EKF2 height, '
     'which the stiffer altitude loop follows, is up to 0.15 m off the truth after; on the '
-    'tracker the climb is met (test_px4_sitl_indoors.py: 11.95 s, twice)'))
+    'tracker the climb is met (test_px4_sitl_indoors.py: 11.75-11.95 s, four flights)'))
 def test_px4_sitl_stabilized_climbs_fast_with_the_designed_gains(tmp_path):
     """
     The designer's gains for a level start and a 1.5 m climb (issue 27), on PX4 SIH.

@@ -186,9 +186,10 @@ VEHICLE_PARAMS = (
     ParamSpec('ahrs_roll_bias_deg', 0.05, 'the same for roll (SITL quad: +0.05) [deg]',
               -5.0, 5.0),
     ParamSpec('ahrs_pitch_wander_deg', 0.0, 'std of a slow error of the pitch the autopilot '
-              "believes, around its bias (PX4 SIH's EKF2 against its ground truth: 0.46-0.82 "
-              "degrees, correlated over 8-11 s; SITL's: none seen) [deg]", 0.0, 5.0),
-    ParamSpec('ahrs_wander_tc', 10.0, 'correlation time of that error [s]', 0.1, 600.0),
+              'believes, around its bias, apart from its gyro (SITL: none seen; PX4 SIH: '
+              'its gyro integrated, rate_noise) [deg]', 0.0, 5.0),
+    ParamSpec('ahrs_wander_tc', 10.0, 'correlation time of that error, and how fast the AHRS '
+              "corrects its gyro's integrated error [s]", 0.1, 600.0),
     ParamSpec('drag', 0.241, "the rotors' momentum drag on the velocity through the air, "
               'along the body x and y axes, at hover thrust (scales with sqrt(thrust); SITL '
               "quad: SIM_Frame's mdrag_coef 0.2 gives 0.241) [1/s]", 0.0, 10.0),

@@ -127,13 +127,15 @@ TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 #: 0.15 m it made the simulated flights drift 2.6 m where the SITL flights drifted 0.8,
 #: so it would test a harsher estimator than PX4's, not PX4's.  EKF2's pitch against the
 #: truth (three flights): off by -1.6 to +0.4 degrees on average (boot to boot), around
-#: that by 0.46-0.82 degrees std correlated over 8-11 s: ``ahrs_pitch_wander_deg``.  That
-#: wander alone moves the simulated vehicle 0.02-0.04 m (x std in the hold) where SIH's moved
-#: 0.15-0.28 m: EKF2's velocity follows its own tilt error until GPS corrects it, which
-#: hides the force from the bridge's estimate longer than here (docs/px4.md).  ATTITUDE's
-#: pitch rate against the truth's (vehicle_angular_velocity and its ground truth, in the
-#: ulog of a 95 s flight on the tracker, 2026-12-22): 0.035 rad/s rms, mostly above 2 Hz
-#: (``rate_noise``, white here).
+#: that by 0.46-0.82 degrees std correlated over 8-11 s.  ATTITUDE's pitch rate against
+#: the truth's (vehicle_angular_velocity and its ground truth, in the ulog of a 95 s
+#: flight on the tracker, 2026-12-22): 0.035 rad/s rms, mostly above 2 Hz (``rate_noise``,
+#: white here).  EKF2's pitch is that gyro integrated: the AHRS here integrates the rate
+#: error it reports, leaking over ``ahrs_wander_tc`` 10 s, which wanders 0.6 degrees
+#: (``Body.gyro_error``; 2026-12-21 the wander was an independent ``ahrs_pitch_wander_deg``
+#: 0.6, under which the bridge's correction rate could not have helped).  With GPS, EKF2's
+#: velocity follows its own tilt error until GPS corrects it, which hides the force from
+#: the bridge's estimate longer than here (SIH's hold 0.15-0.28 m, docs/px4.md).
 SIH_AIRFRAME = {'hover_throttle': 0.4904, 'rate_tau': 0.05, 'thrust_tau': 0.05,
                 'drag': 1.0, 'vertical_drag': 1.0, 'quadratic_drag': 0.0,
                 'drag_through_rotors': False, 'ground_zone': 0.0,

@@ -346,11 +346,22 @@ def test_a_start_in_the_air_stops_the_pilots_climb_before_the_controller_flies()
     # is stopped and the estimate has settled.
     true_hover, seed = 0.36, 0.378
     est = HoverEstimator(HoverConfig(vertical_drag=0.3), seed)
-    z, vz, dt, t = 2.0, 0.3, 0.02, 0.0
-    est.start(t, seed, False, z, vz)
+    est.start(0.0, seed, False, 2.0, 0.3)
     assert est.arresting and est.airborne
-    peak, handed = z, None
-    while handed is None and t < 10.0:
+    handed, peak = _arrest(est, true_hover)
+    assert handed is not None and handed[0] <= 8.05      # at most the arrest's 8 s
+    assert abs(handed[2]) < 0.1 and peak - 2.0 < 0.3
+    assert est.hover(handed[0]) == pytest.approx(true_hover, rel=0.01)
+
+
+def _arrest(est, true_hover, z=2.0, vz=0.3, dt=0.02):
+    """
+    Climb at ``vz`` from ``z`` asking u1 = 1.02 until the arrest hands over (10 s at most).
+
+    Return ((t, z, vz) at the hand-over or None, the highest z).
+    """
+    t, peak = 0.0, z
+    while t < 10.0:
         k = est.hover(t) * est.thrust(t, 1.02, vz)
         est.command(t, k)
         vz += (G * (k / true_hover - 1.0) - 0.3 * vz) * dt
@@ -358,11 +369,9 @@ def test_a_start_in_the_air_stops_the_pilots_climb_before_the_controller_flies()
         t += dt
         est.measure(t, z, vz, 0.0)
         peak = max(peak, z)
-        if handed is None and not est.arresting:
-            handed = (t, z, vz)
-    assert handed is not None and handed[0] <= 8.05      # at most the arrest's 8 s
-    assert abs(handed[2]) < 0.1 and peak - 2.0 < 0.3
-    assert est.hover(t) == pytest.approx(true_hover, rel=0.01)
+        if not est.arresting:
+            return (t, z, vz), peak
+    return None, peak
 
 
 def test_bad_settings_are_refused_with_the_reason():
@@ -382,20 +391,10 @@ def test_the_arrest_hands_over_once_the_estimate_is_steady_not_after_its_8_s(see
     true_hover = 0.36
     seed = true_hover * seed_error
     est = HoverEstimator(HoverConfig(vertical_drag=0.3), seed)
-    z, vz, dt, t = 2.0, 0.3, 0.02, 0.0
-    est.start(t, seed, False, z, vz)
-    assert est.std() > 0.02 * est.hover(t)
-    handed = None
-    while handed is None and t < 10.0:
-        k = est.hover(t) * est.thrust(t, 1.02, vz)
-        est.command(t, k)
-        vz += (G * (k / true_hover - 1.0) - 0.3 * vz) * dt
-        z += vz * dt
-        t += dt
-        est.measure(t, z, vz, 0.0)
-        if not est.arresting:
-            handed = (t, vz, est.hover(t))
+    est.start(0.0, seed, False, 2.0, 0.3)
+    assert est.std() > 0.02 * est.hover(0.0)
+    handed, _ = _arrest(est, true_hover)
     assert handed is not None and 1.0 < handed[0] < 3.0
-    assert abs(handed[1]) < 0.1
-    assert handed[2] == pytest.approx(true_hover, rel=0.005)
+    assert abs(handed[2]) < 0.1
+    assert est.hover(handed[0]) == pytest.approx(true_hover, rel=0.005)
     assert est.std() > 0.005 * handed[2]         # what the old rule waited for, in vain
